@@ -1,0 +1,20 @@
+"""hill: Hill's-method Floquet analysis of linear time-periodic systems.
+
+The main entry points are :class:`PeriodicSystem` (the system) and
+:func:`analyze` (its Floquet exponents by Hill's method).  The time-domain
+cross-check lives in the separate package :mod:`floquet_ref`.
+"""
+
+from .result import STABILITY_TOL, ConvergenceWarning, FloquetResult, canonical_exponents
+from .system import PeriodicSystem
+from .solver import analyze
+
+__all__ = [
+    "PeriodicSystem",
+    "analyze",
+    "FloquetResult",
+    "ConvergenceWarning",
+    "canonical_exponents",
+    "STABILITY_TOL",
+]
+__version__ = "0.1.0"

@@ -1,0 +1,413 @@
+"""The periodic system: coefficient matrices as finite Fourier series.
+
+A :class:`PeriodicSystem` describes either the second-order system
+
+    M(t) q'' + C(t) q' + K(t) q = 0
+
+or the first-order system ``x' = A(t) x``, with every coefficient periodic of
+period ``T = 2 pi / omega`` and given as a finite Fourier series.  The
+coefficients are stored as complex exponential Fourier coefficients
+
+    X(t) = sum_{h=-H..H} X_h exp(i h omega t),
+
+in arrays of shape ``(2H+1, n, n)`` whose first axis runs over ``h = -H..H``
+(index ``h + H``).  That is the form the Hill matrix is assembled from.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Mapping
+
+import numpy as np
+
+__all__ = ["PeriodicSystem"]
+
+#: Largest condition number of M(t) accepted at construction.  Beyond about
+#: 1/sqrt(machine epsilon) the accelerations M^-1 (C q' + K q) lose more than
+#: half of their digits, so results would not be trustworthy.
+MAX_MASS_CONDITION = 1e8
+
+#: Samples per highest harmonic used to check that M(t) is nonsingular over a
+#: period (at least 16 samples are always used).
+MASS_SAMPLES_PER_HARMONIC = 8
+
+
+def _as_matrix(value, name: str, key) -> np.ndarray:
+    try:
+        arr = np.asarray(value)
+    except Exception as exc:  # pragma: no cover - exotic inputs
+        raise ValueError(f"{name}[{key!r}] is not an array: {exc}") from None
+    if arr.dtype == object or not (
+        np.issubdtype(arr.dtype, np.number) or arr.dtype == bool
+    ):
+        raise ValueError(f"{name}[{key!r}] must be a numeric matrix, got dtype {arr.dtype}")
+    arr = arr.astype(complex if np.iscomplexobj(arr) else float)
+    if arr.ndim == 0:
+        arr = arr.reshape(1, 1)
+    if arr.ndim != 2 or arr.shape[0] != arr.shape[1]:
+        raise ValueError(f"{name}[{key!r}] must be a square matrix, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name}[{key!r}] has non-finite entries (NaN or inf)")
+    return arr
+
+
+def _fourier_to_exponential(spec, name: str) -> tuple[np.ndarray, int]:
+    """Convert ``{0: X0, k: (Xc_k, Xs_k)}`` (or a plain matrix) to ``(2H+1, n, n)``.
+
+    Returns the exponential-coefficient array and the matrix size ``n``.
+    """
+    if not isinstance(spec, Mapping):
+        spec = {0: spec}
+    if len(spec) == 0:
+        raise ValueError(f"{name} is empty; give at least the mean term {{0: X0}}")
+    terms: dict[int, tuple[np.ndarray, np.ndarray | None]] = {}
+    for key, value in spec.items():
+        if isinstance(key, bool) or not isinstance(key, (int, np.integer)) or key < 0:
+            raise ValueError(
+                f"{name} has key {key!r}; keys must be harmonic numbers 0, 1, 2, ..."
+            )
+        key = int(key)
+        if key == 0:
+            if isinstance(value, tuple):
+                raise ValueError(f"{name}[0] must be a single matrix (the mean), not a tuple")
+            terms[0] = (_as_matrix(value, name, 0), None)
+        else:
+            if not (isinstance(value, (tuple, list)) and len(value) == 2):
+                raise ValueError(
+                    f"{name}[{key}] must be a pair (X_cos, X_sin) of matrices"
+                )
+            xc = _as_matrix(value[0], name, key)
+            xs = _as_matrix(value[1], name, key)
+            if xc.shape != xs.shape:
+                raise ValueError(
+                    f"{name}[{key}] cosine and sine matrices differ in shape: "
+                    f"{xc.shape} and {xs.shape}"
+                )
+            terms[key] = (xc, xs)
+    sizes = {t[0].shape[0] for t in terms.values()}
+    if len(sizes) != 1:
+        raise ValueError(f"{name} has terms of different sizes: {sorted(sizes)}")
+    n = sizes.pop()
+    H = max(terms)
+    out = np.zeros((2 * H + 1, n, n), dtype=complex)
+    for k, (xc, xs) in terms.items():
+        if k == 0:
+            out[H] += xc
+        else:
+            out[H + k] += 0.5 * (xc - 1j * xs)
+            out[H - k] += 0.5 * (xc + 1j * xs)
+    return out, n
+
+
+def _pad(coef: np.ndarray, H: int) -> np.ndarray:
+    h0 = (coef.shape[0] - 1) // 2
+    if h0 == H:
+        return coef
+    out = np.zeros((2 * H + 1,) + coef.shape[1:], dtype=complex)
+    out[H - h0 : H + h0 + 1] = coef
+    return out
+
+
+def _trim(coef: np.ndarray) -> np.ndarray:
+    """Drop outer harmonics that are exactly zero."""
+    H = (coef.shape[0] - 1) // 2
+    while H > 0 and not (np.any(coef[0]) or np.any(coef[-1])):
+        coef = coef[1:-1]
+        H -= 1
+    return coef
+
+
+def _evaluate(coef: np.ndarray, omega: float, t: float) -> np.ndarray:
+    H = (coef.shape[0] - 1) // 2
+    phase = np.exp(1j * omega * t * np.arange(-H, H + 1))
+    return np.tensordot(phase, coef, axes=(0, 0))
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a = np.array(a, copy=True)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class PeriodicSystem:
+    """A linear system with coefficients periodic in time, as finite Fourier series.
+
+    Build one with :meth:`from_fourier` (second order) or :meth:`first_order`;
+    the constructor itself takes already-converted arrays and is not meant to
+    be called directly.
+
+    Attributes
+    ----------
+    omega : float
+        Fundamental angular frequency of the coefficients; the period is
+        ``2 pi / omega``.
+    order : int
+        2 for ``M q'' + C q' + K q = 0``, 1 for ``x' = A x``.
+    coefficients : dict of str to ndarray, shape (2H+1, n, n)
+        Complex exponential Fourier coefficients, keyed ``"M", "C", "K"``
+        (order 2) or ``"A"`` (order 1); index ``h + H`` holds harmonic ``h``.
+    """
+
+    omega: float
+    order: int
+    coefficients: Mapping[str, np.ndarray]
+
+    # ------------------------------------------------------------------ build
+    @classmethod
+    def from_fourier(cls, omega, M, C=None, K=None) -> "PeriodicSystem":
+        """Second-order system ``M(t) q'' + C(t) q' + K(t) q = 0``.
+
+        Parameters
+        ----------
+        omega : float
+            Fundamental angular frequency of the coefficients (> 0).
+        M, C, K : dict or array_like
+            Each a dict ``{0: X0, k: (Xc_k, Xs_k), ...}`` meaning
+            ``X(t) = X0 + sum_k Xc_k cos(k omega t) + Xs_k sin(k omega t)``,
+            with square matrices of one size ``n``; a plain matrix means a
+            constant coefficient.  ``C=None`` means no damping; ``K`` is
+            required.  Real or complex entries.
+
+        Returns
+        -------
+        PeriodicSystem
+
+        Raises
+        ------
+        ValueError
+            If omega is not a positive finite number, a matrix is not square,
+            sizes differ, an entry is not finite, or ``M(t)`` is singular (or
+            worse conditioned than ``MAX_MASS_CONDITION``) somewhere on a
+            sampling of one period.
+        """
+        omega = cls._check_omega(omega)
+        if K is None:
+            raise ValueError("K is required: give the stiffness as {0: K0, k: (Kc, Ks), ...}")
+        Mc, n = _fourier_to_exponential(M, "M")
+        Kc, nK = _fourier_to_exponential(K, "K")
+        if C is None:
+            Cc, nC = np.zeros((1, n, n), dtype=complex), n
+        else:
+            Cc, nC = _fourier_to_exponential(C, "C")
+        for name, size in (("C", nC), ("K", nK)):
+            if size != n:
+                raise ValueError(f"{name} is {size}x{size} but M is {n}x{n}")
+        coefs = {"M": _trim(Mc), "C": _trim(Cc), "K": _trim(Kc)}
+        system = cls(omega, 2, {k: _readonly(v) for k, v in coefs.items()})
+        system._check_mass()
+        return system
+
+    @classmethod
+    def first_order(cls, omega, A) -> "PeriodicSystem":
+        """First-order system ``x' = A(t) x``.
+
+        Parameters
+        ----------
+        omega : float
+            Fundamental angular frequency of the coefficients (> 0).
+        A : dict or array_like
+            ``{0: A0, k: (Ac_k, As_k), ...}`` as in :meth:`from_fourier`, or a
+            constant matrix.
+
+        Returns
+        -------
+        PeriodicSystem
+
+        Raises
+        ------
+        ValueError
+            On a non-positive omega, a non-square or non-finite matrix, or
+            terms of different sizes.
+        """
+        omega = cls._check_omega(omega)
+        Ac, _ = _fourier_to_exponential(A, "A")
+        return cls(omega, 1, {"A": _readonly(_trim(Ac))})
+
+    @staticmethod
+    def _check_omega(omega) -> float:
+        try:
+            value = float(omega)
+        except (TypeError, ValueError):
+            raise ValueError(f"omega must be a positive number, got {omega!r}") from None
+        if not np.isfinite(value) or value <= 0:
+            raise ValueError(f"omega must be a positive finite number, got {omega!r}")
+        return value
+
+    def _check_mass(self) -> None:
+        Mc = self.coefficients["M"]
+        H = (Mc.shape[0] - 1) // 2
+        samples = max(16, MASS_SAMPLES_PER_HARMONIC * (H + 1)) if H else 1
+        for t in np.arange(samples) * self.period / samples:
+            Mt = _evaluate(Mc, self.omega, t)
+            cond = np.linalg.cond(Mt)
+            if not np.isfinite(cond) or cond > MAX_MASS_CONDITION:
+                raise ValueError(
+                    f"M(t) is singular or nearly so at t = {t:.6g} "
+                    f"(condition number {cond:.3g} > {MAX_MASS_CONDITION:.0e})"
+                )
+
+    # ------------------------------------------------------------- properties
+    @property
+    def n(self) -> int:
+        """Degrees of freedom (second order) or state dimension (first order)."""
+        return next(iter(self.coefficients.values())).shape[1]
+
+    @property
+    def state_dim(self) -> int:
+        """Dimension of the first-order state: ``2n`` or ``n``."""
+        return 2 * self.n if self.order == 2 else self.n
+
+    @property
+    def period(self) -> float:
+        """Period ``T = 2 pi / omega`` of the coefficients."""
+        return 2.0 * np.pi / self.omega
+
+    @property
+    def bandwidth(self) -> int:
+        """Highest harmonic present in any coefficient."""
+        return max((c.shape[0] - 1) // 2 for c in self.coefficients.values())
+
+    @property
+    def is_real(self) -> bool:
+        """True if every coefficient is real for real ``t``."""
+        return all(
+            np.allclose(c, np.conj(c[::-1]), rtol=0, atol=1e-14 * max(1.0, np.abs(c).max()))
+            for c in self.coefficients.values()
+        )
+
+    @property
+    def mass_is_constant(self) -> bool:
+        """True for order 1, or if ``M`` has no harmonics."""
+        return self.order == 1 or self.coefficients["M"].shape[0] == 1
+
+    def fourier(self, name: str, harmonics: int | None = None) -> np.ndarray:
+        """Exponential Fourier coefficients of one coefficient matrix.
+
+        Parameters
+        ----------
+        name : {"M", "C", "K", "A"}
+            Which coefficient.
+        harmonics : int, optional
+            Pad (with zeros) to this many harmonics each side; default: the
+            coefficient's own.
+
+        Returns
+        -------
+        ndarray, shape (2H+1, n, n)
+            Index ``h + H`` holds harmonic ``h``.
+        """
+        if name not in self.coefficients:
+            raise ValueError(
+                f"no coefficient {name!r}; this system has {sorted(self.coefficients)}"
+            )
+        c = self.coefficients[name]
+        return c if harmonics is None else _pad(c, max(harmonics, (c.shape[0] - 1) // 2))
+
+    # ------------------------------------------------------------- evaluation
+    def at(self, t: float):
+        """Coefficient matrices at time ``t``.
+
+        Parameters
+        ----------
+        t : float
+            Time.
+
+        Returns
+        -------
+        tuple of ndarray or ndarray
+            ``(M, C, K)`` for a second-order system, ``A`` for a first-order
+            one; real arrays when the system is real.
+        """
+        vals = [_evaluate(self.coefficients[k], self.omega, t) for k in self._names]
+        if self.is_real:
+            vals = [v.real for v in vals]
+        return tuple(vals) if self.order == 2 else vals[0]
+
+    def state_matrix(self, t: float) -> np.ndarray:
+        """First-order state matrix ``A(t)`` (for order 2, of ``x = [q, q']``).
+
+        Parameters
+        ----------
+        t : float
+            Time.
+
+        Returns
+        -------
+        ndarray, shape (state_dim, state_dim)
+        """
+        if self.order == 1:
+            return self.at(t)
+        M, C, K = self.at(t)
+        n = self.n
+        A = np.zeros((2 * n, 2 * n), dtype=np.result_type(M, C, K))
+        A[:n, n:] = np.eye(n)
+        A[n:, :n] = -np.linalg.solve(M, K)
+        A[n:, n:] = -np.linalg.solve(M, C)
+        return A
+
+    def mean_trace(self, samples: int | None = None) -> complex:
+        """Mean over one period of ``trace(A(t))`` (Liouville's formula).
+
+        The sum of the Floquet exponents equals this value modulo
+        ``i omega``.  For a constant mass matrix it is exact from the mean
+        coefficients; otherwise it is evaluated by the trapezoidal rule, which
+        is spectrally accurate for periodic integrands.
+
+        Parameters
+        ----------
+        samples : int, optional
+            Number of samples for the time-varying-mass case.
+
+        Returns
+        -------
+        complex
+        """
+        if self.order == 1:
+            return complex(np.trace(self.fourier("A")[self.bandwidth_of("A")]))
+        if self.mass_is_constant:
+            M0 = self.coefficients["M"][0]
+            C0 = self.coefficients["C"][self.bandwidth_of("C")]
+            return complex(-np.trace(np.linalg.solve(M0, C0)))
+        samples = samples or 64 * (self.bandwidth + 1)
+        ts = np.arange(samples) * self.period / samples
+        vals = []
+        for t in ts:
+            M, C, _ = (_evaluate(self.coefficients[k], self.omega, t) for k in self._names)
+            vals.append(-np.trace(np.linalg.solve(M, C)))
+        return complex(np.mean(vals))
+
+    def bandwidth_of(self, name: str) -> int:
+        """Highest harmonic of one coefficient (its centre index)."""
+        return (self.coefficients[name].shape[0] - 1) // 2
+
+    def shifted(self, t0: float) -> "PeriodicSystem":
+        """The same system with its time origin moved: coefficients ``X(t + t0)``.
+
+        Parameters
+        ----------
+        t0 : float
+            Time shift.
+
+        Returns
+        -------
+        PeriodicSystem
+        """
+        new = {}
+        for key, c in self.coefficients.items():
+            H = (c.shape[0] - 1) // 2
+            phase = np.exp(1j * self.omega * t0 * np.arange(-H, H + 1))
+            new[key] = _readonly(c * phase[:, None, None])
+        return PeriodicSystem(self.omega, self.order, new)
+
+    @property
+    def _names(self) -> tuple[str, ...]:
+        return ("M", "C", "K") if self.order == 2 else ("A",)
+
+    def __repr__(self) -> str:
+        kind = "M q'' + C q' + K q = 0" if self.order == 2 else "x' = A x"
+        return (
+            f"PeriodicSystem({kind}, n={self.n}, omega={self.omega:.6g}, "
+            f"harmonics={self.bandwidth})"
+        )
