@@ -1,0 +1,192 @@
+"""Assembly of the truncated Hill matrix and its eigen-decomposition.
+
+With the Floquet ansatz ``y(t) = exp(lam t) sum_k Y_k exp(i k omega t)``,
+``k = -N..N``, the first-order form ``B(t) y' = A(t) y`` of the system
+becomes the generalized (pencil) eigenproblem
+
+    sum_m [A_{k-m} - i m omega B_{k-m}] Y_m = lam sum_m B_{k-m} Y_m,
+
+with ``A_h``, ``B_h`` the exponential Fourier coefficients.  For a
+second-order system the state is ``y = [q, q']`` and
+
+    A(t) = [[0, I], [-K(t), -C(t)]],   B(t) = [[I, 0], [0, M(t)]],
+
+so a time-varying mass matrix stays in the pencil ``(A - B D, B)``: no
+Fourier series of ``M(t)^-1`` is ever formed.  The truncated pencil is
+reduced to a standard eigenproblem by an LU solve with the block-Toeplitz
+matrix ``B`` (exactly the same eigenvalues as the pencil) when that matrix is
+well conditioned, and handed to the QZ algorithm otherwise.
+
+For a real system the matrix is transformed to the real cosine/sine basis
+(a unitary similarity), where it is real and the eigen-decomposition is
+several times cheaper; eigenvectors are returned in the exponential basis.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from .system import PeriodicSystem
+
+__all__ = ["HillSpectrum", "hill_spectrum", "block_toeplitz"]
+
+#: Condition number of the block-Toeplitz mass operator above which the pencil
+#: goes to QZ instead of an LU reduction: past 1/sqrt(eps) the reduction would
+#: lose more than half the digits of the eigenvalues.
+PENCIL_LU_MAX_CONDITION = 1e8
+
+#: Relative size of the imaginary part tolerated when the real-basis Hill
+#: matrix of a real system is taken as real (rounding of the transform).
+REAL_BASIS_IMAG_TOL = 1e-10
+
+
+@dataclass(frozen=True)
+class HillSpectrum:
+    """Eigenvalues and eigenvectors of one truncated Hill problem.
+
+    Attributes
+    ----------
+    eigenvalues : ndarray, shape (s(2N+1),)
+    eigenvectors : ndarray, shape (2N+1, s, s(2N+1))
+        Column ``i`` of the last axis is the eigenvector of eigenvalue ``i``,
+        in the exponential basis, blocks ordered ``k = -N..N``.
+    harmonics : int
+        Truncation ``N``.
+    solver : str
+        ``"eig-real"``, ``"eig-complex"``, ``"lu-eig"`` or ``"qz"``.
+    """
+
+    eigenvalues: np.ndarray
+    eigenvectors: np.ndarray
+    harmonics: int
+    solver: str
+
+
+def block_toeplitz(coef: np.ndarray, N: int) -> np.ndarray:
+    """Block-Toeplitz matrix ``T[k, m] = X_{k-m}`` for ``k, m = -N..N``.
+
+    Parameters
+    ----------
+    coef : ndarray, shape (2H+1, a, b)
+        Exponential Fourier coefficients, index ``h + H`` for harmonic ``h``.
+    N : int
+        Truncation.
+
+    Returns
+    -------
+    ndarray, shape ((2N+1) a, (2N+1) b)
+    """
+    H = (coef.shape[0] - 1) // 2
+    a, b = coef.shape[1:]
+    K = 2 * N + 1
+    out = np.zeros((K, a, K, b), dtype=coef.dtype)
+    for h in range(-min(H, 2 * N), min(H, 2 * N) + 1):
+        k = np.arange(max(0, h), min(K, K + h))
+        out[k, :, k - h, :] = coef[h + H]
+    return out.reshape(K * a, K * b)
+
+
+def _state_coefficients(system: PeriodicSystem):
+    """Exponential coefficients of ``A(t)`` and ``B(t)`` (None if ``B = I``)."""
+    if system.order == 1:
+        return system.fourier("A"), None
+    n = system.n
+    H = system.bandwidth
+    M = system.fourier("M", H)
+    C = system.fourier("C", H)
+    K = system.fourier("K", H)
+    A = np.zeros((2 * H + 1, 2 * n, 2 * n), dtype=complex)
+    A[H, :n, n:] = np.eye(n)
+    A[:, n:, :n] = -K
+    A[:, n:, n:] = -C
+    if system.mass_is_constant:
+        # constant B: fold B0^-1 into A (an exact n x n solve, not a series)
+        Minv = np.linalg.inv(M[H])
+        A[:, n:, :] = np.einsum("ij,hjk->hik", Minv, A[:, n:, :])
+        return A, None
+    Bm = np.zeros((2 * H + 1, 2 * n, 2 * n), dtype=complex)
+    Bm[H, :n, :n] = np.eye(n)
+    Bm[:, n:, n:] = M
+    return A, Bm
+
+
+def _real_basis_transform(N: int) -> np.ndarray:
+    """Unitary ``T`` with exponential coords = T @ real (cos/sin) coords.
+
+    Real-basis order: ``[k=0, c_1, s_1, c_2, s_2, ...]``; exponential order
+    ``k = -N..N``.  For a real signal ``Y_{-k} = conj(Y_k)`` the real
+    coordinates are real.
+    """
+    K = 2 * N + 1
+    T = np.zeros((K, K), dtype=complex)
+    T[N, 0] = 1.0
+    r = 1.0 / np.sqrt(2.0)
+    for k in range(1, N + 1):
+        T[N + k, 2 * k - 1] = r
+        T[N - k, 2 * k - 1] = r
+        T[N + k, 2 * k] = -1j * r
+        T[N - k, 2 * k] = 1j * r
+    return T
+
+
+def _kron_left(L: np.ndarray, X: np.ndarray, s: int) -> np.ndarray:
+    """``(L (x) I_s) @ X`` without forming the Kronecker product."""
+    X3 = X.reshape(L.shape[1], s, -1)
+    return np.tensordot(L, X3, axes=(1, 0)).reshape(L.shape[0] * s, -1)
+
+
+def _kron_right(X: np.ndarray, R: np.ndarray, s: int) -> np.ndarray:
+    """``X @ (R (x) I_s)`` without forming the Kronecker product."""
+    X3 = X.reshape(X.shape[0], R.shape[0], s)
+    return np.tensordot(X3, R, axes=(1, 0)).transpose(0, 2, 1).reshape(X.shape[0], -1)
+
+
+def hill_spectrum(system: PeriodicSystem, N: int) -> HillSpectrum:
+    """Eigen-decomposition of the Hill problem truncated at ``N`` harmonics.
+
+    Parameters
+    ----------
+    system : PeriodicSystem
+    N : int
+        Harmonics each side (``k = -N..N``).
+
+    Returns
+    -------
+    HillSpectrum
+    """
+    s = system.state_dim
+    K = 2 * N + 1
+    A, B = _state_coefficients(system)
+    D = np.kron(np.arange(-N, N + 1) * (1j * system.omega), np.ones(s))
+    Ah = block_toeplitz(A, N)
+    solver = None
+    if B is None:
+        Hm = Ah
+        Hm[np.diag_indices_from(Hm)] -= D
+    else:
+        Bh = block_toeplitz(B, N)
+        lu = scipy.linalg.lu_factor(Bh)
+        anorm = float(np.abs(Bh).sum(axis=0).max())
+        rcond, _ = scipy.linalg.lapack.zgecon(lu[0], anorm, norm="1")
+        if rcond * PENCIL_LU_MAX_CONDITION >= 1.0:
+            Hm = scipy.linalg.lu_solve(lu, Ah)
+            Hm[np.diag_indices_from(Hm)] -= D
+            solver = "lu-eig"
+        else:
+            Pm = Ah - Bh * D[None, :]
+            lam, V = scipy.linalg.eig(Pm, Bh)
+            ok = np.isfinite(lam)
+            return HillSpectrum(lam[ok], V[:, ok].reshape(K, s, -1), N, "qz")
+    if system.is_real:
+        T = _real_basis_transform(N)
+        Hr = _kron_left(T.conj().T, _kron_right(Hm, T, s), s)
+        scale = max(1.0, float(np.abs(Hr).max()))
+        if np.abs(Hr.imag).max() <= REAL_BASIS_IMAG_TOL * scale:
+            lam, Vr = np.linalg.eig(Hr.real)
+            V = _kron_left(T, Vr.astype(complex), s)
+            return HillSpectrum(lam, V.reshape(K, s, -1), N, solver or "eig-real")
+    lam, V = np.linalg.eig(Hm)
+    return HillSpectrum(lam, V.reshape(K, s, -1), N, solver or "eig-complex")
