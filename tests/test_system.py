@@ -1,0 +1,83 @@
+"""PeriodicSystem: construction, evaluation and validation."""
+
+import numpy as np
+import pytest
+
+import hill
+
+
+def test_fourier_convention_matches_cos_sin():
+    # X(t) = X0 + Xc cos(w t) + Xs sin(w t), evaluated independently here
+    rng = np.random.default_rng(1)
+    X0, Xc, Xs, Xc2, Xs2 = (rng.standard_normal((3, 3)) for _ in range(5))
+    s = hill.PeriodicSystem.from_fourier(1.7, M=np.eye(3), K={0: X0, 1: (Xc, Xs), 2: (Xc2, Xs2)})
+    for t in (0.0, 0.3, 2.1):
+        w = 1.7 * t
+        expect = X0 + Xc * np.cos(w) + Xs * np.sin(w) + Xc2 * np.cos(2 * w) + Xs2 * np.sin(2 * w)
+        M, C, K = s.at(t)
+        np.testing.assert_allclose(K, expect, rtol=0, atol=1e-14)  # rounding of a few terms
+        np.testing.assert_array_equal(C, 0.0)
+        np.testing.assert_array_equal(M, np.eye(3))
+    assert s.n == 3 and s.state_dim == 6 and s.bandwidth == 2
+    assert s.period == pytest.approx(2 * np.pi / 1.7, rel=1e-15)
+
+
+def test_first_order_and_state_matrix():
+    A0 = np.array([[0.0, 1.0], [-2.0, -0.1]])
+    s = hill.PeriodicSystem.first_order(3.0, {0: A0, 1: (0.1 * np.eye(2), 0 * np.eye(2))})
+    np.testing.assert_allclose(s.at(0.0), A0 + 0.1 * np.eye(2), atol=1e-15)
+    np.testing.assert_allclose(s.state_matrix(0.0), s.at(0.0), atol=0)
+    assert s.order == 1 and s.n == 2 and s.state_dim == 2
+
+
+def test_second_order_state_matrix_uses_mass():
+    M = np.array([[2.0, 0.0], [0.0, 4.0]])
+    K = np.array([[2.0, -1.0], [-1.0, 4.0]])
+    s = hill.PeriodicSystem.from_fourier(1.0, M=M, K=K)
+    A = s.state_matrix(0.0)
+    np.testing.assert_allclose(A[2:, :2], -np.linalg.solve(M, K), atol=1e-15)
+    np.testing.assert_allclose(A[:2, 2:], np.eye(2))
+
+
+def test_immutable():
+    s = hill.PeriodicSystem.from_fourier(1.0, M=[[1.0]], K=[[1.0]])
+    with pytest.raises(Exception):
+        s.omega = 2.0
+    with pytest.raises(ValueError):
+        s.coefficients["K"][0, 0, 0] = 5.0  # read-only array
+
+
+def test_shifted_moves_time_origin():
+    s = hill.PeriodicSystem.from_fourier(2.0, M=[[1.0]], K={0: [[1.0]], 1: ([[0.3]], [[0.1]])})
+    s2 = s.shifted(0.4)
+    np.testing.assert_allclose(s2.at(0.1)[2], s.at(0.5)[2], atol=1e-15)
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (dict(omega=0.0, M=[[1.0]], K=[[1.0]]), "omega"),
+        (dict(omega=-1.0, M=[[1.0]], K=[[1.0]]), "omega"),
+        (dict(omega=float("nan"), M=[[1.0]], K=[[1.0]]), "omega"),
+        (dict(omega=1.0, M=[[1.0]], K=None), "K is required"),
+        (dict(omega=1.0, M=[[1.0, 0.0]], K=[[1.0]]), "M\\[0\\] must be a square"),
+        (dict(omega=1.0, M=np.eye(2), K=[[1.0]]), "K is 1x1 but M is 2x2"),
+        (dict(omega=1.0, M=np.eye(2), C=np.eye(3), K=np.eye(2)), "C is 3x3"),
+        (dict(omega=1.0, M=[[1.0]], K=[[np.inf]]), "K\\[0\\] has non-finite"),
+        (dict(omega=1.0, M=[[1.0]], K={0: [[1.0]], 1: [[1.0]]}), "pair"),
+        (dict(omega=1.0, M=[[1.0]], K={-1: [[1.0]]}), "keys must be harmonic"),
+        (dict(omega=1.0, M=[[0.0]], K=[[1.0]]), "M\\(t\\) is singular"),
+        # mean is fine but the modulated mass crosses zero at t = 0
+        (dict(omega=1.0, M={0: [[1.0]], 1: ([[-1.0]], [[0.0]])}, K=[[1.0]]), "M\\(t\\) is singular"),
+        (dict(omega=1.0, M=[["a"]], K=[[1.0]]), "numeric"),
+    ],
+)
+def test_validation_errors_name_the_problem(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        hill.PeriodicSystem.from_fourier(**kwargs)
+
+
+def test_complex_coefficients_allowed():
+    s = hill.PeriodicSystem.from_fourier(1.0, M=[[1.0]], K={0: [[1.0 + 0.1j]]})
+    assert not s.is_real
+    assert np.iscomplexobj(s.at(0.0)[2])
