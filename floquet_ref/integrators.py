@@ -44,9 +44,13 @@ MIN_RTOL = 100 * np.finfo(float).eps
 #: the asymptotic regime of the error controller.
 DOP853_COMPARISON_LOOSENING = 100.0
 
-#: The comparison run's rtol is never looser than this; beyond it the
-#: step-size controller of an 8th-order method is far from asymptotic.
-DOP853_MAX_COMPARISON_RTOL = 1e-4
+#: The comparison run's rtol is never looser than this (a 100x tighter run
+#: is used instead).  Looser than about 1e-6 the step count of DOP853 on an
+#: O(1) problem is set by the step limit and the starting step rather than by
+#: the tolerance, so the error no longer scales with rtol (seen when
+#: calibrating against 6400-step Gauss references: a 1e-4 run is hardly less
+#: accurate than a 1e-6 one).
+DOP853_MAX_COMPARISON_RTOL = 1e-6
 
 #: Safety factor on tolerance proportionality.  DOP853's global error is
 #: roughly proportional to the tolerance (Hairer, Norsett and Wanner, Solving
@@ -192,21 +196,28 @@ class Dop853:
         return Propagation(matrix, int(sol.nfev), steps, time.perf_counter() - start)
 
     def comparison(self) -> "Dop853":
-        """The same integrator at looser tolerances (see the module constants).
+        """The same integrator at other tolerances, for the error estimate.
+
+        Normally rtol and atol :data:`DOP853_COMPARISON_LOOSENING` times
+        looser; if that would pass :data:`DOP853_MAX_COMPARISON_RTOL` (a loose
+        main run), that many times tighter instead.
 
         Returns
         -------
         Dop853
         """
-        rtol = min(self.rtol * DOP853_COMPARISON_LOOSENING, DOP853_MAX_COMPARISON_RTOL)
-        rtol = max(rtol, self.rtol)
-        return Dop853(rtol, self.atol * rtol / self.rtol)
+        factor = DOP853_COMPARISON_LOOSENING
+        if self.rtol * factor > DOP853_MAX_COMPARISON_RTOL:
+            factor = 1.0 / factor
+        return Dop853(self.rtol * factor, self.atol * factor)
 
     def error_factor(self, other: "Dop853") -> float:
         """Factor turning ``|self - other|`` into an error estimate for ``self``.
 
-        Assumes the global error is proportional to the tolerance, with the
-        safety factor :data:`DOP853_PROPORTIONALITY_SAFETY`.
+        Against a looser run: ``safety * rtol / rtol_other`` (the global error
+        taken proportional to the tolerance, with the safety factor
+        :data:`DOP853_PROPORTIONALITY_SAFETY`).  Against a tighter run the
+        difference is itself the estimate (factor 1).
 
         Parameters
         ----------
@@ -217,7 +228,7 @@ class Dop853:
         -------
         float
         """
-        if other.rtol <= self.rtol:  # nothing looser to compare with
+        if other.rtol <= self.rtol:
             return 1.0
         return min(1.0, DOP853_PROPORTIONALITY_SAFETY * self.rtol / other.rtol)
 

@@ -29,8 +29,8 @@ __all__ = ["monodromy", "analyze"]
 SORT_TIE_TOL = 1e-10
 
 #: Rounding floor of the exponent error estimate: LAPACK's eig returns the
-#: eigenvalues of ``Phi + E`` with ``|E| <= c eps |Phi|`` for a modest c; we
-#: take c = 10 (Anderson et al., LAPACK Users' Guide, Sec. 4.8).
+#: eigenvalues of ``Phi + E`` with ``|E| = c eps |Phi|``, c a modest function
+#: of the size that in practice is about 1 (LAPACK Users' Guide, Sec. 4.8).
 ROUNDOFF_FLOOR_FACTOR = 1.0
 
 #: If the displacement part of an eigenvector holds less than this fraction
@@ -205,9 +205,10 @@ def analyze(
     * ``"dop853"``: rtol and atol 100 times looser; DOP853's global error is
       roughly proportional to its tolerance, so the error is taken as
       ``10 * (rtol / rtol') * diff`` = diff / 10, a safety factor of 10 on
-      exact proportionality (it is only approximate).
+      exact proportionality (it is only approximate).  For rtol > 1e-8 the
+      comparison run is 100 times tighter instead and the error is diff.
 
-    A rounding floor ``10 eps |Phi|_2 / (|mu| T)`` (the backward error of
+    A rounding floor ``eps |Phi|_2 / (|mu| T)`` (the backward error of
     ``eig``) is added.  ``error_estimate`` is the largest over exponents.
 
     *Accuracy limits.* Near a Jordan block -- on a stability transition curve, where two

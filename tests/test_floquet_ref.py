@@ -186,6 +186,17 @@ def test_commuting_matrix_family(method, rng):
     assert np.linalg.norm(phi - exact) <= tol * np.linalg.norm(exact)
 
 
+@pytest.mark.parametrize("rtol", [1e-6, 1e-9, 1e-12])
+def test_dop853_estimate_covers_true_error(rtol, rng):
+    """The error estimate against the exact exponents f0 * eig(B) of A = f(t) B."""
+    B = rng.standard_normal((3, 3))
+    system = PeriodicSystem.first_order(2.0, {0: 0.4 * B, 1: (0.7 * B, 0 * B)})
+    expected = canonical_exponents(0.4 * np.linalg.eigvals(B), system.omega)
+    res = floquet_ref.analyze(system, rtol=rtol, atol=1e-2 * rtol, tol=1.0)
+    # Built to be conservative; a factor 2 allows for its being an estimate.
+    assert match(res.exponents, expected).max() <= 2.0 * res.error_estimate
+
+
 # ----------------------------------------------------------------- Mathieu
 def mathieu_cases():
     """(q, m, kind) for m = 0..4, q in {0.5, 2, 5}; kind 'a' or 'b' (b from m = 1)."""
