@@ -144,6 +144,44 @@ def _kron_right(X: np.ndarray, R: np.ndarray, s: int) -> np.ndarray:
     return np.tensordot(X3, R, axes=(1, 0)).transpose(0, 2, 1).reshape(X.shape[0], -1)
 
 
+def pencil_matrices(system: PeriodicSystem, N: int):
+    """Truncated Hill pencil ``(P0, B)`` with ``P0 = A - B D``.
+
+    The eigenproblem is ``P0 Y = lam B Y``.  ``B`` is None when it is the
+    identity (constant mass; then ``P0`` already includes ``M0^-1``).
+
+    Parameters
+    ----------
+    system : PeriodicSystem
+    N : int
+        Harmonics each side.
+
+    Returns
+    -------
+    P0 : ndarray, shape (s(2N+1), s(2N+1))
+    B : ndarray or None
+    """
+    s = system.state_dim
+    A, B = _state_coefficients(system)
+    D = np.kron(np.arange(-N, N + 1) * (1j * system.omega), np.ones(s))
+    P0 = block_toeplitz(A, N)
+    if B is None:
+        P0[np.diag_indices_from(P0)] -= D
+        return P0, None
+    Bh = block_toeplitz(B, N)
+    P0 -= Bh * D[None, :]
+    return P0, Bh
+
+
+def _real_or_none(X: np.ndarray, T: np.ndarray, s: int):
+    """``T^H X T`` as a real array, or None if it is not real to rounding."""
+    Xr = _kron_left(T.conj().T, _kron_right(X, T, s), s)
+    scale = max(1.0, float(np.abs(Xr).max()))
+    if np.abs(Xr.imag).max() <= REAL_BASIS_IMAG_TOL * scale:
+        return Xr.real
+    return None
+
+
 def hill_spectrum(system: PeriodicSystem, N: int) -> HillSpectrum:
     """Eigen-decomposition of the Hill problem truncated at ``N`` harmonics.
 
@@ -159,34 +197,34 @@ def hill_spectrum(system: PeriodicSystem, N: int) -> HillSpectrum:
     """
     s = system.state_dim
     K = 2 * N + 1
-    A, B = _state_coefficients(system)
-    D = np.kron(np.arange(-N, N + 1) * (1j * system.omega), np.ones(s))
-    Ah = block_toeplitz(A, N)
-    solver = None
-    if B is None:
-        Hm = Ah
-        Hm[np.diag_indices_from(Hm)] -= D
-    else:
-        Bh = block_toeplitz(B, N)
-        lu = scipy.linalg.lu_factor(Bh)
-        anorm = float(np.abs(Bh).sum(axis=0).max())
-        rcond, _ = scipy.linalg.lapack.zgecon(lu[0], anorm, norm="1")
-        if rcond * PENCIL_LU_MAX_CONDITION >= 1.0:
-            Hm = scipy.linalg.lu_solve(lu, Ah)
-            Hm[np.diag_indices_from(Hm)] -= D
-            solver = "lu-eig"
+    P0, B = pencil_matrices(system, N)
+    T = _real_basis_transform(N) if system.is_real else None
+    if T is not None:
+        P0r = _real_or_none(P0, T, s)
+        Br = None if B is None else _real_or_none(B, T, s)
+        if P0r is not None and (B is None or Br is not None):
+            P0, B, real = P0r, Br, True
         else:
-            Pm = Ah - Bh * D[None, :]
-            lam, V = scipy.linalg.eig(Pm, Bh)
+            real = False
+    else:
+        real = False
+    solver = "eig-real" if real else "eig-complex"
+    if B is not None:
+        lu = scipy.linalg.lu_factor(B)
+        anorm = float(np.abs(B).sum(axis=0).max())
+        gecon = scipy.linalg.lapack.dgecon if real else scipy.linalg.lapack.zgecon
+        rcond, _ = gecon(lu[0], anorm, norm="1")
+        if rcond * PENCIL_LU_MAX_CONDITION >= 1.0:
+            P0 = scipy.linalg.lu_solve(lu, P0)
+            solver = "lu-" + solver
+        else:
+            lam, V = scipy.linalg.eig(P0, B)
             ok = np.isfinite(lam)
-            return HillSpectrum(lam[ok], V[:, ok].reshape(K, s, -1), N, "qz")
-    if system.is_real:
-        T = _real_basis_transform(N)
-        Hr = _kron_left(T.conj().T, _kron_right(Hm, T, s), s)
-        scale = max(1.0, float(np.abs(Hr).max()))
-        if np.abs(Hr.imag).max() <= REAL_BASIS_IMAG_TOL * scale:
-            lam, Vr = np.linalg.eig(Hr.real)
-            V = _kron_left(T, Vr.astype(complex), s)
-            return HillSpectrum(lam, V.reshape(K, s, -1), N, solver or "eig-real")
-    lam, V = np.linalg.eig(Hm)
-    return HillSpectrum(lam, V.reshape(K, s, -1), N, solver or "eig-complex")
+            lam, V = lam[ok], V[:, ok]
+            if real:
+                V = _kron_left(T, V.astype(complex), s)
+            return HillSpectrum(lam, V.reshape(K, s, -1), N, "qz")
+    lam, V = np.linalg.eig(P0)
+    if real:
+        V = _kron_left(T, V.astype(complex), s)
+    return HillSpectrum(lam, V.reshape(K, s, -1), N, solver)

@@ -17,6 +17,7 @@ in arrays of shape ``(2H+1, n, n)`` whose first axis runs over ``h = -H..H``
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Mapping
 
 import numpy as np
@@ -122,6 +123,12 @@ def _evaluate(coef: np.ndarray, omega: float, t: float) -> np.ndarray:
     H = (coef.shape[0] - 1) // 2
     phase = np.exp(1j * omega * t * np.arange(-H, H + 1))
     return np.tensordot(phase, coef, axes=(0, 0))
+
+
+def _evaluate_many(coef: np.ndarray, omega: float, ts: np.ndarray) -> np.ndarray:
+    H = (coef.shape[0] - 1) // 2
+    phase = np.exp(1j * omega * np.outer(ts, np.arange(-H, H + 1)))
+    return np.tensordot(phase, coef, axes=(1, 0))
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -347,36 +354,34 @@ class PeriodicSystem:
         A[n:, n:] = -np.linalg.solve(M, C)
         return A
 
-    def mean_trace(self, samples: int | None = None) -> complex:
+    def mean_trace(self) -> complex:
         """Mean over one period of ``trace(A(t))`` (Liouville's formula).
 
         The sum of the Floquet exponents equals this value modulo
         ``i omega``.  For a constant mass matrix it is exact from the mean
-        coefficients; otherwise it is evaluated by the trapezoidal rule, which
-        is spectrally accurate for periodic integrands.
-
-        Parameters
-        ----------
-        samples : int, optional
-            Number of samples for the time-varying-mass case.
+        coefficients; otherwise it is evaluated by the trapezoidal rule on
+        ``64 (H + 1)`` points, which is spectrally accurate for a smooth
+        periodic integrand.  Computed once per system.
 
         Returns
         -------
         complex
         """
+        return self._mean_trace
+
+    @cached_property
+    def _mean_trace(self) -> complex:
         if self.order == 1:
             return complex(np.trace(self.fourier("A")[self.bandwidth_of("A")]))
         if self.mass_is_constant:
             M0 = self.coefficients["M"][0]
             C0 = self.coefficients["C"][self.bandwidth_of("C")]
             return complex(-np.trace(np.linalg.solve(M0, C0)))
-        samples = samples or 64 * (self.bandwidth + 1)
+        samples = 64 * (self.bandwidth + 1)
         ts = np.arange(samples) * self.period / samples
-        vals = []
-        for t in ts:
-            M, C, _ = (_evaluate(self.coefficients[k], self.omega, t) for k in self._names)
-            vals.append(-np.trace(np.linalg.solve(M, C)))
-        return complex(np.mean(vals))
+        Ms = _evaluate_many(self.coefficients["M"], self.omega, ts)
+        Cs = _evaluate_many(self.coefficients["C"], self.omega, ts)
+        return complex(-np.trace(np.linalg.solve(Ms, Cs), axis1=1, axis2=2).mean())
 
     def bandwidth_of(self, name: str) -> int:
         """Highest harmonic of one coefficient (its centre index)."""
