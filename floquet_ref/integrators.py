@@ -5,14 +5,16 @@ The contract every integrator meets:
 1. It is a frozen dataclass whose fields are its settings, built from the
    front end's options by the class method ``from_options(system, rtol, atol,
    steps)``, which picks the options it uses and ignores the others.
-2. ``propagate(A, t0, period)`` integrates ``Phi' = A(t) Phi`` from
-   ``Phi(t0) = I`` to ``t0 + period`` and returns a :class:`Propagation`
-   holding ``Phi(t0 + period)``, the number of ``A(t)`` evaluations and the
-   wall time.
+2. ``propagate(A, t0, period, bandwidth)`` integrates ``Phi' = A(t) Phi``
+   from ``Phi(t0) = I`` to ``t0 + period`` (``bandwidth``, the highest
+   harmonic, may limit the step) and returns a :class:`Propagation` holding
+   ``Phi(t0 + period)``, the number of ``A(t)`` evaluations, the steps and
+   the wall time.
 3. ``comparison()`` returns the same method with other settings, whose answer
    differs from this one's by an amount that measures this one's error, and
    ``error_factor(other)`` is the number that turns that difference into an
-   error estimate for this one.
+   error estimate for this one; ``settings()`` returns the settings as a
+   dict for the result's ``info``.
 4. It never inverts a Fourier series: ``A`` is a
    :class:`~floquet_ref.state_matrix.StateMatrix`, which solves with
    ``M(t)`` itself.

@@ -140,6 +140,8 @@ class StateMatrix:
             self._M = FourierSeries(system.fourier("M"), system.omega, real)
             self._C = FourierSeries(system.fourier("C"), system.omega, real)
             self._K = FourierSeries(system.fourier("K"), system.omega, real)
+            self._template = np.zeros((self.dim, self.dim), dtype=self.dtype)
+            self._template[: self._n, self._n :] = np.eye(self._n)
             return
         self._A = FourierSeries(coef, system.omega, real)
 
@@ -174,8 +176,7 @@ class StateMatrix:
         if not self._varying_mass:
             return self._A(t)
         n = self._n
-        A = np.zeros((2 * n, 2 * n), dtype=self.dtype)
-        A[:n, n:] = np.eye(n)
+        A = self._template.copy()
         rhs = np.concatenate([self._K(t), self._C(t)], axis=1)
         A[n:, :] = -np.linalg.solve(self._M(t), rhs)
         return A

@@ -85,6 +85,31 @@ def rng():
     return np.random.default_rng(20240613)
 
 
+# -------------------------------------------------- the A(t) evaluator
+@pytest.mark.parametrize("kind", ["first-real", "first-complex", "const-mass", "varying-mass"])
+def test_state_matrix_agrees_with_system(kind, rng):
+    """The fast evaluator reproduces PeriodicSystem.state_matrix (its definition)."""
+    from floquet_ref.state_matrix import StateMatrix
+
+    n = 2
+    r = lambda: rng.standard_normal((n, n))  # noqa: E731
+    if kind.startswith("first"):
+        cx = 1j if kind == "first-complex" else 0.0
+        system = PeriodicSystem.first_order(1.3, {0: r() + cx * r(), 2: (r(), r() + cx * r())})
+    else:
+        M = {0: 4 * np.eye(n) + r()}
+        if kind == "varying-mass":
+            M[1] = (0.5 * r(), 0.5 * r())
+        system = PeriodicSystem.from_fourier(1.3, M=M, C={0: r(), 1: (r(), r())}, K={0: r(), 3: (r(), r())})
+    A = StateMatrix(system)
+    ts = np.array([0.0, 0.4, 2.9, -7.1])
+    expected = np.array([system.state_matrix(t) for t in ts])
+    # Same sums in another order: agreement to a few ulps of |A| ~ 10.
+    np.testing.assert_allclose(A.many(ts), expected, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(np.array([A(t) for t in ts]), expected, rtol=0, atol=1e-13)
+    assert A.dtype == expected.dtype
+
+
 # --------------------------------------------------------------- constant A
 def companion(M, C, K):
     n = M.shape[0]
