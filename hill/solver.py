@@ -20,6 +20,13 @@ __all__ = ["analyze", "DEFAULT_MAX_SIZE"]
 #: 2-core machine, beyond any interactive use.
 DEFAULT_MAX_SIZE = 2400
 
+#: Successive truncation changes shrinking by less than this ratio are taken
+#: as geometric convergence (the Hill truncation error of finite Fourier
+#: coefficients decays faster than geometrically), which allows the tail
+#: estimate in :func:`_truncation_error`; 0.3 keeps the tail sum within 1.5x
+#: of its first term.
+GEOMETRIC_RATIO_MAX = 0.3
+
 #: Smallest truncation tried first by the adaptive scheme.
 MIN_HARMONICS = 2
 
@@ -60,6 +67,25 @@ def _solve(system: PeriodicSystem, N: int):
         "solver": spec.solver,
         "count": sel.index.size,
     }
+
+
+def _truncation_error(changes: list[float]) -> float:
+    """Error estimate of the finest truncation from the successive changes.
+
+    With one change, the change itself (the coarser result's error bounds the
+    finer one's when convergence is monotone).  With two or more, if the last
+    two changes shrink geometrically by a ratio ``r < GEOMETRIC_RATIO_MAX``,
+    the remaining error of the finest result is that of a geometric tail,
+    ``d_last r / (1 - r)``; otherwise the last change.
+    """
+    if not changes:
+        return np.inf
+    d = changes[-1]
+    if len(changes) >= 2 and changes[-2] > 0:
+        r = d / changes[-2]
+        if r < GEOMETRIC_RATIO_MAX:
+            return d * r / (1.0 - r)
+    return d
 
 
 def _next_harmonics(N: int, bandwidth: int) -> int:
@@ -135,27 +161,31 @@ def analyze(
         raise ValueError(f"max_harmonics must be a positive integer, got {max_harmonics!r}")
 
     t_start = time.perf_counter()
-    history = []
+    omega = system.omega
     if harmonics is not None:
         if isinstance(harmonics, bool) or not isinstance(harmonics, (int, np.integer)) or harmonics < 1:
             raise ValueError(f"harmonics must be a positive integer, got {harmonics!r}")
         N_coarse = int(harmonics) - max(1, H)
         runs = ([_solve(system, N_coarse)] if N_coarse >= 1 else []) + [_solve(system, int(harmonics))]
+        changes = [_match_error(b["exponents"], a["exponents"], omega) for a, b in zip(runs, runs[1:])]
+        trunc_err = _truncation_error(changes)
     else:
         N = max(MIN_HARMONICS, 2 * H)
         runs = [_solve(system, N)]
+        changes = []
         while True:
             N_next = min(_next_harmonics(runs[-1]["N"], H), max_harmonics)
             if N_next <= runs[-1]["N"]:
                 break
             runs.append(_solve(system, N_next))
-            if _match_error(runs[-1]["exponents"], runs[-2]["exponents"], system.omega) <= tol:
+            changes.append(_match_error(runs[-1]["exponents"], runs[-2]["exponents"], omega))
+            trunc_err = _truncation_error(changes)
+            if trunc_err <= tol:
                 break
-    for a, b in zip(runs, runs[1:]):
-        history.append((b["N"], _match_error(b["exponents"], a["exponents"], system.omega)))
+        trunc_err = _truncation_error(changes)
+    history = [(b["N"], d) for b, d in zip(runs[1:], changes)]
     final = runs[-1]
     lam = final["exponents"]
-    trunc_err = history[-1][1] if history else np.inf
     liouville = abs(lam.real.sum() - system.mean_trace().real)
     error = max(trunc_err, liouville)
     converged = bool(error <= tol)
