@@ -537,7 +537,13 @@ def forced_response(
     else:
         max_harmonics = _positive_int(max_harmonics, "max_harmonics")
 
-    runs = []
+    runs = []  # (N, Q, rcond); only the last matrix is kept (it can be large)
+
+    def run(Nk):
+        Qk, Zk, rc = _solve(system, F, Nk)
+        runs.append((Nk, Qk, rc))
+        return Zk
+
     if harmonics is not None:
         N = _positive_int(harmonics, "harmonics")
         if N < P:
@@ -545,21 +551,21 @@ def forced_response(
                 f"harmonics={N} is below the highest forcing harmonic {P}"
             )
         N_coarse = N - max(1, H)
-        Ns = ([N_coarse] if N_coarse >= P and N_coarse >= 1 else []) + [N]
-        runs = [(Nk,) + _solve(system, F, Nk) for Nk in Ns]
+        if N_coarse >= P and N_coarse >= 1:
+            run(N_coarse)
+        Z = run(N)
     else:
-        N = max(MIN_HARMONICS, 2 * H, P + H)
-        runs.append((N,) + _solve(system, F, N))
+        Z = run(max(MIN_HARMONICS, 2 * H, P + H))
         while True:
             N_next = min(_next_harmonics(runs[-1][0], H), max_harmonics)
             if N_next <= runs[-1][0]:
                 break
-            runs.append((N_next,) + _solve(system, F, N_next))
+            Z = run(N_next)
             change = _relative_change(runs[-1][1], runs[-2][1])
             if change <= tol or not np.isfinite(change):
                 break
     history = [(b[0], _relative_change(b[1], a[1])) for a, b in zip(runs, runs[1:])]
-    N, Q, Z, rcond = runs[-1]
+    N, Q, rcond = runs[-1]
     singular = not np.all(np.isfinite(Q))
     error = history[-1][1] if history else np.inf
     if singular:
