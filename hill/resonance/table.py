@@ -1,0 +1,376 @@
+"""Resonance tables: rows, verification results and their text forms.
+
+A :class:`ResonanceTable` is what :func:`hill.resonance.predict` returns and
+what :meth:`ResonanceTable.verify` refines.  Rows are frozen; a verified row
+carries a :class:`Verification`.  ``to_records()`` is the canonical flat
+form; CSV, Markdown, LaTeX and ``str()`` are rendered from it, and
+:meth:`ResonanceTable.from_csv` reads the CSV back to equal records.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from dataclasses import dataclass, field, replace
+from typing import Any, Mapping
+
+from .labels import Kind, Mode
+
+__all__ = ["ResonanceRow", "Verification", "ResonanceTable", "PREDICTED_KEYS", "VERIFIED_KEYS"]
+
+#: Record keys of every row, in column order.
+PREDICTED_KEYS = ("f0", "formula", "kind", "families", "order", "modes", "spread")
+
+#: Further record keys once a table has been verified.
+VERIFIED_KEYS = (
+    "unstable", "f0_lo", "f0_hi", "width", "growth_rate", "f0_peak",
+    "participation", "shares", "confirmed", "open", "evaluations", "warnings",
+)
+
+#: How each record key is read back from CSV text.
+_FLOAT_KEYS = {"f0", "spread", "f0_lo", "f0_hi", "width", "growth_rate", "f0_peak"}
+_INT_KEYS = {"order", "evaluations", "warnings"}
+_BOOL_KEYS = {"unstable", "confirmed"}
+
+#: Separator of list-valued record fields (modes, participation, shares).
+LIST_SEP = ";"
+
+
+@dataclass(frozen=True)
+class Verification:
+    """What Hill's method found in one zone.
+
+    Attributes
+    ----------
+    unstable : bool
+        An unstable interval was found and attributed to this row.
+    f0_lo, f0_hi : float or None
+        Its boundaries (root-found), None if stable.
+    growth_rate : float
+        Largest growth rate found (in the interval if unstable; otherwise the
+        largest over the probed window, negative for a damped stable system).
+    f0_peak : float
+        Where ``growth_rate`` was found.
+    shares : tuple of (str, float)
+        Energy share of each mode in the dominant exponent's eigenvector at
+        ``f0_peak`` (see :mod:`hill.resonance.verify`), largest first.
+    participation : tuple of str
+        Modes whose share is at least ``PARTICIPATION_MIN``.
+    confirmed : bool or None
+        Whether the participating modes agree with the row's label; None if
+        stable.
+    open : str
+        ``""``; or ``"lo"``, ``"hi"``, ``"lo,hi"`` when that boundary was not
+        found within the probed range (the interval continues beyond it).
+    evaluations : int
+        Floquet evaluations spent on this row (shared scan points are
+        charged to the first row that used them).
+    warnings : int
+        ConvergenceWarnings caught on those evaluations (Jordan blocks at
+        boundaries).
+    """
+
+    unstable: bool
+    f0_lo: float | None
+    f0_hi: float | None
+    growth_rate: float
+    f0_peak: float
+    shares: tuple[tuple[str, float], ...] = ()
+    participation: tuple[str, ...] = ()
+    confirmed: bool | None = None
+    open: str = ""
+    evaluations: int = 0
+    warnings: int = 0
+
+    @property
+    def width(self) -> float | None:
+        """``f0_hi - f0_lo``, None if stable."""
+        if self.f0_lo is None or self.f0_hi is None:
+            return None
+        return self.f0_hi - self.f0_lo
+
+
+@dataclass(frozen=True)
+class ResonanceRow:
+    """One candidate (or found) resonance zone.
+
+    Attributes
+    ----------
+    f0 : float
+        Predicted parameter value; for whirl and unpredicted rows the
+        parameter of largest growth.
+    formula : str
+        The prediction as text, e.g. ``"(f_phi+f1)/2"``; empty for whirl and
+        unpredicted rows.
+    kind : Kind
+    families : str
+        Pair label, e.g. ``"torsion-bending"``.
+    order : int or None
+        ``k`` of Eq. 28; None for whirl and unpredicted rows.
+    modes : tuple of str
+        Names of the modes involved (one for a principal zone).
+    spread : float
+        Half-range of the prediction over split frequencies (0 if none).
+    verification : Verification or None
+    """
+
+    f0: float
+    formula: str
+    kind: Kind
+    families: str
+    order: int | None
+    modes: tuple[str, ...]
+    spread: float = 0.0
+    verification: Verification | None = None
+
+    def record(self, verified: bool) -> dict[str, Any]:
+        """The row as a flat dict (see :meth:`ResonanceTable.to_records`)."""
+        rec = {
+            "f0": self.f0, "formula": self.formula, "kind": self.kind.value,
+            "families": self.families, "order": self.order,
+            "modes": LIST_SEP.join(self.modes), "spread": self.spread,
+        }
+        if verified:
+            v = self.verification
+            rec.update({
+                "unstable": v.unstable, "f0_lo": v.f0_lo, "f0_hi": v.f0_hi, "width": v.width,
+                "growth_rate": v.growth_rate, "f0_peak": v.f0_peak,
+                "participation": LIST_SEP.join(v.participation),
+                "shares": LIST_SEP.join(f"{n}={s:.4f}" for n, s in v.shares),
+                "confirmed": v.confirmed, "open": v.open,
+                "evaluations": v.evaluations, "warnings": v.warnings,
+            })
+        return rec
+
+
+def _sorted_rows(rows) -> tuple[ResonanceRow, ...]:
+    return tuple(sorted(rows, key=lambda r: (r.f0, r.kind.value, r.formula)))
+
+
+@dataclass(frozen=True, eq=False)
+class ResonanceTable:
+    """Predicted (and optionally verified) resonance zones, sorted by parameter.
+
+    Attributes
+    ----------
+    rows : tuple of ResonanceRow
+        Sorted by ``f0``.
+    modes : tuple of Mode
+        The modes the prediction used.
+    f0_range : (float, float)
+    k_max : int
+    modulation : float or callable
+        ``a`` of ``W = a f0`` (2 for the driveline), or ``W(f0)``.
+    info : mapping
+        How the table was made (frequencies, and after verification the
+        settings, the number of Floquet evaluations and the time taken).
+    """
+
+    rows: tuple[ResonanceRow, ...]
+    modes: tuple[Mode, ...] = ()
+    f0_range: tuple[float, float] = (0.0, math.inf)
+    k_max: int = 0
+    modulation: Any = 1.0
+    info: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self):
+        object.__setattr__(self, "rows", _sorted_rows(self.rows))
+        object.__setattr__(self, "modes", tuple(self.modes))
+        object.__setattr__(self, "info", dict(self.info))
+
+    # ---------------------------------------------------------------- access
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def __iter__(self):
+        return iter(self.rows)
+
+    def __getitem__(self, i) -> ResonanceRow:
+        return self.rows[i]
+
+    @property
+    def verified(self) -> bool:
+        """True if every row carries a verification."""
+        return bool(self.rows) and all(r.verification is not None for r in self.rows)
+
+    def find(self, formula: str) -> ResonanceRow:
+        """The row with this formula text.
+
+        Raises
+        ------
+        KeyError
+            If there is none.
+        """
+        for r in self.rows:
+            if r.formula == formula:
+                return r
+        raise KeyError(f"no row with formula {formula!r}; have {[r.formula for r in self.rows]}")
+
+    def near(self, f0: float) -> ResonanceRow:
+        """The row whose ``f0`` is nearest to the given value."""
+        if not self.rows:
+            raise KeyError("empty table")
+        return min(self.rows, key=lambda r: abs(r.f0 - f0))
+
+    def select(self, *, kind=None, families=None) -> "ResonanceTable":
+        """A table with only the rows of this kind and/or families."""
+        kinds = None if kind is None else {Kind(k) for k in ([kind] if isinstance(kind, (str, Kind)) else kind)}
+        fams = None if families is None else ({families} if isinstance(families, str) else set(families))
+        keep = [r for r in self.rows
+                if (kinds is None or r.kind in kinds) and (fams is None or r.families in fams)]
+        return replace(self, rows=tuple(keep))
+
+    # ------------------------------------------------------------ verification
+    def verify(self, model, **kwargs) -> "ResonanceTable":
+        """Probe every zone with Hill's method; see :func:`hill.resonance.verify.verify`."""
+        from .verify import verify
+
+        return verify(self, model, **kwargs)
+
+    # ----------------------------------------------------------------- output
+    def to_records(self) -> list[dict[str, Any]]:
+        """Rows as dicts of plain values (str, int, float, bool, None).
+
+        Keys: ``f0, formula, kind, families, order, modes, spread``; after
+        verification also ``unstable, f0_lo, f0_hi, width, growth_rate,
+        f0_peak, participation, shares, confirmed, open, evaluations,
+        warnings``.  List-valued fields are joined with ``";"`` and shares
+        written ``name=share``.
+        """
+        verified = self.verified
+        return [r.record(verified) for r in self.rows]
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """Record keys in column order."""
+        return PREDICTED_KEYS + (VERIFIED_KEYS if self.verified else ())
+
+    def to_csv(self) -> str:
+        """CSV text with a header; floats exact (``repr``), None as empty."""
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(self.columns)
+        for rec in self.to_records():
+            w.writerow(["" if rec[k] is None else (repr(rec[k]) if isinstance(rec[k], float) else rec[k])
+                        for k in self.columns])
+        return buf.getvalue()
+
+    @staticmethod
+    def records_from_csv(text: str) -> list[dict[str, Any]]:
+        """Records read back from :meth:`to_csv` text (equal to ``to_records()``)."""
+        reader = csv.DictReader(io.StringIO(text))
+        return [{k: _parse(k, v) for k, v in row.items()} for row in reader]
+
+    @classmethod
+    def from_csv(cls, text: str, **kwargs) -> "ResonanceTable":
+        """Rebuild a table from :meth:`to_csv` text.
+
+        Modes and settings are not in the CSV; pass them as keyword
+        arguments (``modes=..., f0_range=...``) if needed.
+        """
+        return cls.from_records(cls.records_from_csv(text), **kwargs)
+
+    @classmethod
+    def from_records(cls, records, **kwargs) -> "ResonanceTable":
+        """Rebuild a table from :meth:`to_records` output."""
+        rows = []
+        for rec in records:
+            ver = None
+            if "unstable" in rec:
+                shares = tuple(
+                    (n, float(s)) for n, s in (item.split("=") for item in _split(rec["shares"]))
+                )
+                ver = Verification(
+                    unstable=rec["unstable"], f0_lo=rec["f0_lo"], f0_hi=rec["f0_hi"],
+                    growth_rate=rec["growth_rate"], f0_peak=rec["f0_peak"], shares=shares,
+                    participation=_split(rec["participation"]), confirmed=rec["confirmed"],
+                    open=rec["open"] or "", evaluations=rec["evaluations"], warnings=rec["warnings"],
+                )
+            rows.append(ResonanceRow(
+                f0=rec["f0"], formula=rec["formula"] or "", kind=Kind(rec["kind"]),
+                families=rec["families"], order=rec["order"], modes=_split(rec["modes"]),
+                spread=rec["spread"], verification=ver,
+            ))
+        return cls(rows=tuple(rows), **kwargs)
+
+    def _display(self) -> tuple[list[str], list[list[str]]]:
+        """Header and formatted cells shared by str, Markdown and LaTeX."""
+        head = ["f0", "formula", "kind", "families", "k", "modes"]
+        if self.verified:
+            head += ["unstable", "f0_lo", "f0_hi", "width", "max growth", "participation", "confirmed"]
+        body = []
+        for r in self.rows:
+            cells = [f"{r.f0:.4f}", r.formula or "-", r.kind.value, r.families,
+                     "-" if r.order is None else str(r.order), ", ".join(r.modes)]
+            if self.verified:
+                v = r.verification
+                cells += [
+                    "yes" if v.unstable else "no",
+                    _num(v.f0_lo, "lo" in v.open), _num(v.f0_hi, "hi" in v.open),
+                    _num(v.width, bool(v.open)), f"{v.growth_rate:.3g}",
+                    ", ".join(f"{n} {s:.2f}" for n, s in v.shares if s >= 0.005) or "-",
+                    {True: "yes", False: "no", None: "-"}[v.confirmed],
+                ]
+            body.append(cells)
+        return head, body
+
+    def to_markdown(self) -> str:
+        """A GitHub-flavoured Markdown table (``>`` / ``<`` mark open boundaries)."""
+        head, body = self._display()
+        lines = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
+        lines += ["| " + " | ".join(c.replace("|", "\\|") for c in row) + " |" for row in body]
+        return "\n".join(lines) + "\n"
+
+    def to_latex(self) -> str:
+        """A LaTeX ``tabular`` (booktabs rules)."""
+        head, body = self._display()
+
+        def tex(s: str) -> str:
+            s = s.replace("\\", r"\textbackslash{}")
+            for ch in "&%$#_{}":
+                s = s.replace(ch, "\\" + ch)
+            return s.replace("<", r"$<$").replace(">", r"$>$")
+
+        lines = [r"\begin{tabular}{" + "l" * len(head) + "}", r"\toprule",
+                 " & ".join(tex(h) for h in head) + r" \\", r"\midrule"]
+        lines += [" & ".join(tex(c) for c in row) + r" \\" for row in body]
+        lines += [r"\bottomrule", r"\end{tabular}"]
+        return "\n".join(lines) + "\n"
+
+    def __str__(self) -> str:
+        head, body = self._display()
+        widths = [max(len(h), *(len(r[i]) for r in body)) if body else len(h) for i, h in enumerate(head)]
+        fmt = "  ".join(f"{{:<{w}}}" for w in widths)
+        lines = [fmt.format(*head), fmt.format(*("-" * w for w in widths))]
+        lines += [fmt.format(*row) for row in body]
+        if "evaluations" in self.info:
+            lines.append(f"({self.info['evaluations']} Floquet evaluations, "
+                         f"{self.info.get('time', float('nan')):.1f} s)")
+        return "\n".join(lines)
+
+    def __repr__(self) -> str:
+        state = "verified" if self.verified else "predicted"
+        return f"ResonanceTable({len(self.rows)} rows, {state}, f0_range={self.f0_range})"
+
+
+def _num(x, open_: bool) -> str:
+    if x is None:
+        return "-"
+    return (">" if open_ else "") + f"{x:.4f}"
+
+
+def _split(text) -> tuple[str, ...]:
+    if not text:
+        return ()
+    return tuple(text.split(LIST_SEP))
+
+
+def _parse(key: str, value: str):
+    if key in _FLOAT_KEYS:
+        return None if value == "" else float(value)
+    if key in _INT_KEYS:
+        return None if value == "" else int(value)
+    if key in _BOOL_KEYS:
+        return {"True": True, "False": False, "": None}[value]
+    return value
