@@ -378,3 +378,25 @@ def test_system_building_is_fast():
         dl.system(f0)
     per_call = (time.perf_counter() - start) / 100
     assert per_call < 0.02            # about 2 ms measured; generous for slow CI
+
+
+@pytest.mark.parametrize("degrees", [2.0, 10.0])
+def test_undamped_model_preserves_phase_volume(degrees):
+    """Without xi_v and c_d the model comes from T, V and a constant torque
+    (a Lagrangian), so int_0^T trace(M^-1 C) dt = 0 (multipliers' product 1).
+
+    This also decides which printed "C_c2" is the sine term: the other
+    reading gives a net trace of 5e-6 (2 deg) to 1.4e-2 (10 deg).
+    """
+    dl = Driveline.offset(degrees, xi_v=0.0, tau=0.4 * Driveline().tau_max)
+    f0 = 1.0
+    m = dl.matrices(f0)
+    n = 256
+    ts = np.arange(n) * (PI / f0) / n
+    total = 0.0
+    for t in ts:
+        c, s = math.cos(2 * f0 * t), math.sin(2 * f0 * t)
+        M = m["M"] + m["M0"] + m["Mc2"] * c + m["Ms2"] * s
+        C = m["G"] + m["C0"] + m["Cc2"] * c + m["Cs2"] * s
+        total += np.trace(np.linalg.solve(M, C)) / n
+    assert abs(total) < 1e-14            # rounding of O(1e-2) entries
