@@ -1,0 +1,555 @@
+"""Parallel, chunked and resumable evaluation of Floquet verdicts at many points.
+
+This module is the machinery under :func:`hill.chart.stability_chart` and
+:func:`hill.trace.trace_boundaries`; it knows nothing about grids or curves.
+A *factory* ``factory(x, y) -> PeriodicSystem`` is evaluated at a list of
+points, the points are cut into chunks, the chunks are submitted to any
+:class:`concurrent.futures.Executor`, and each finished chunk can be written
+to a cache directory atomically, so that a killed sweep resumes where it
+stopped.
+
+Every point yields one :data:`RECORD_FIELDS` record.  A point whose system
+cannot be built, whose solver raises, or whose result misses the requested
+tolerance is *failed*: its reason is kept, and it is never stable.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import json
+import os
+import pickle
+import sys
+import tempfile
+import time
+import warnings
+from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from .result import STABILITY_TOL, ConvergenceWarning
+
+__all__ = [
+    "ANALYZERS",
+    "CROSSINGS",
+    "FAILED",
+    "RECORD_FIELDS",
+    "SerialExecutor",
+    "evaluate_point",
+    "run_points",
+    "limit_blas_threads",
+]
+
+#: Crossing names, indexed by the integer code stored in charts.
+CROSSINGS = ("+1", "-1", "complex")
+
+#: Crossing code of a failed point.
+FAILED = -1
+
+#: Fields of one point record, in the order of the arrays returned by
+#: :func:`run_points`.
+RECORD_FIELDS = ("growth", "stable", "crossing", "theta", "error", "harmonics", "seconds", "failed")
+
+#: Longest failure reason kept (characters); longer ones are cut.
+MAX_REASON = 300
+
+#: Below this many points a sweep runs in the calling process: starting
+#: worker processes costs more than it saves.
+MIN_POINTS_FOR_POOL = 8
+
+#: Target number of chunks per worker (more chunks: finer resume and better
+#: load balance; fewer: less overhead per chunk).
+CHUNKS_PER_WORKER = 8
+
+#: Largest chunk, in points, so that a killed sweep loses little work.
+MAX_CHUNK = 64
+
+#: Seconds a sweep must have run before the progress reporter starts writing.
+PROGRESS_DELAY = 2.0
+
+#: Seconds between two progress lines.
+PROGRESS_INTERVAL = 0.5
+
+#: Version of the cache layout; a cache written by another layout is refused.
+CACHE_VERSION = 1
+
+
+# ----------------------------------------------------------------- analyzers
+def _analyze_hill(system, tol: float, options: dict):
+    from .solver import analyze
+
+    return analyze(system, tol=tol, **options)
+
+
+def _analyze_monodromy(system, tol: float, options: dict):
+    import floquet_ref
+
+    return floquet_ref.analyze(system, tol=tol, **options)
+
+
+#: Floquet method name to ``analyzer(system, tol, options) -> FloquetResult``.
+ANALYZERS: dict[str, Callable] = {"hill": _analyze_hill, "monodromy": _analyze_monodromy}
+
+
+def check_method(method: str) -> str:
+    """Validate a method name against :data:`ANALYZERS`."""
+    if method not in ANALYZERS:
+        raise ValueError(f"method must be one of {sorted(ANALYZERS)}, got {method!r}")
+    return method
+
+
+def evaluate_point(factory, x: float, y: float, method: str = "hill", tol: float = 1e-8,
+                   options: dict | None = None):
+    """Evaluate one point and never raise.
+
+    Parameters
+    ----------
+    factory : callable
+        ``factory(x, y) -> hill.PeriodicSystem``.
+    x, y : float
+        The point.
+    method : {"hill", "monodromy"}
+        Floquet method (see :data:`ANALYZERS`).
+    tol : float
+        Requested accuracy of the exponents.
+    options : dict, optional
+        Further keyword arguments of the analyzer.
+
+    Returns
+    -------
+    record : tuple
+        ``(growth, stable, crossing, theta, error, harmonics, seconds,
+        failed)`` as in :data:`RECORD_FIELDS`; ``crossing`` is an index into
+        :data:`CROSSINGS` or :data:`FAILED`; ``harmonics`` is -1 for the
+        time-domain method.
+    reason : str
+        Empty for a good point, otherwise why it failed.
+    result : hill.FloquetResult or None
+        The full result (None if none was produced).
+    """
+    t0 = time.perf_counter()
+    result = None
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", ConvergenceWarning)
+            system = factory(x, y)
+            result = ANALYZERS[method](system, tol, options or {})
+        not_converged = [w for w in caught if issubclass(w.category, ConvergenceWarning)]
+        for w in caught:
+            if not issubclass(w.category, ConvergenceWarning):
+                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+        reason = ""
+        if not_converged or not result.converged:
+            reason = (
+                str(not_converged[0].message) if not_converged
+                else f"error estimate {result.error_estimate:.2e} above tol {tol:.1e}"
+            )
+    except Exception as exc:  # a failed point must never abort the sweep
+        reason = f"{type(exc).__name__}: {exc}"
+    seconds = time.perf_counter() - t0
+    if result is None:
+        return (np.nan, False, FAILED, np.nan, np.nan, -1, seconds, True), reason[:MAX_REASON], None
+    failed = bool(reason)
+    growth = result.growth_rate
+    stable = bool(not failed and growth <= STABILITY_TOL * result.omega)
+    crossing = FAILED if failed else CROSSINGS.index(result.crossing)
+    harmonics = -1 if result.harmonics is None else int(result.harmonics)
+    record = (growth, stable, crossing, result.theta, result.error_estimate, harmonics, seconds, failed)
+    return record, reason[:MAX_REASON], result
+
+
+# ------------------------------------------------------------ BLAS threads
+_BLAS_LIMITED = False
+
+#: Symbols that set the OpenBLAS thread count, in the builds numpy ships.
+_OPENBLAS_SETTERS = (
+    "scipy_openblas_set_num_threads64_",
+    "scipy_openblas_set_num_threads",
+    "openblas_set_num_threads64_",
+    "openblas_set_num_threads",
+)
+
+
+def limit_blas_threads(n: int = 1) -> bool:
+    """Set the thread count of every loaded OpenBLAS to ``n``, once per process.
+
+    Environment variables such as ``OPENBLAS_NUM_THREADS`` are read only when
+    OpenBLAS loads, which in a worker process has already happened (numpy is
+    imported by the parent, or by unpickling the task).  Instead the loaded
+    libraries are found in ``/proc/self/maps`` and their
+    ``openblas_set_num_threads`` entry point is called through ctypes.  Linux
+    and OpenBLAS only; elsewhere it does nothing and returns False (set the
+    environment variables before starting Python instead).
+
+    Parameters
+    ----------
+    n : int
+        Threads per BLAS call.
+
+    Returns
+    -------
+    bool
+        Whether at least one library was limited (also True if this process
+        was limited before).
+    """
+    global _BLAS_LIMITED
+    if _BLAS_LIMITED:
+        return True
+    try:
+        with open("/proc/self/maps") as fh:
+            paths = {line.split()[-1] for line in fh if "openblas" in line.lower() and "/" in line}
+    except OSError:
+        return False
+    done = False
+    for path in sorted(paths):
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for name in _OPENBLAS_SETTERS:
+            setter = getattr(lib, name, None)
+            if setter is not None:
+                setter(ctypes.c_int(n))
+                done = True
+                break
+    _BLAS_LIMITED = done
+    return done
+
+
+# ---------------------------------------------------------------- executors
+class SerialExecutor(Executor):
+    """An :class:`~concurrent.futures.Executor` that runs each task at once, in-process.
+
+    Useful for debugging, for tests, and for factories that cannot be
+    pickled.
+    """
+
+    def submit(self, fn, /, *args, **kwargs) -> Future:
+        """Run ``fn(*args, **kwargs)`` now and return its finished future."""
+        future: Future = Future()
+        try:
+            future.set_result(fn(*args, **kwargs))
+        except BaseException as exc:  # delivered through the future, like any executor
+            future.set_exception(exc)
+        return future
+
+
+def default_workers() -> int:
+    """Number of worker processes of the default executor: all local cores."""
+    return os.cpu_count() or 1
+
+
+def _run_chunk(factory, points, method, tol, options, parent_pid):
+    """Worker task: evaluate a chunk of points; returns (records, reasons)."""
+    if os.getpid() != parent_pid:
+        limit_blas_threads(1)
+    records, reasons = [], []
+    for x, y in points:
+        record, reason, _ = evaluate_point(factory, float(x), float(y), method, tol, options)
+        records.append(record)
+        reasons.append(reason)
+    return records, reasons
+
+
+# -------------------------------------------------------------------- cache
+def sweep_key(factory, points: np.ndarray, method: str, tol: float, options: dict,
+              chunk_size: int) -> str:
+    """Hash identifying a sweep: factory, points, method and settings.
+
+    Parameters
+    ----------
+    factory : callable
+        Must be picklable (its pickle is hashed).
+    points : ndarray, shape (m, 2)
+    method : str
+    tol : float
+    options : dict
+    chunk_size : int
+
+    Returns
+    -------
+    str
+        Hex digest.
+    """
+    h = hashlib.sha256()
+    h.update(pickle.dumps(factory, protocol=4))
+    h.update(np.ascontiguousarray(points, dtype=float).tobytes())
+    h.update(json.dumps([method, repr(float(tol)), sorted((k, repr(v)) for k, v in options.items()),
+                         int(chunk_size), CACHE_VERSION]).encode())
+    return h.hexdigest()
+
+
+def _atomic_save(path: str, **arrays) -> None:
+    directory = os.path.dirname(path)
+    fd, tmp = tempfile.mkstemp(dir=directory, prefix=".tmp-", suffix=".npz")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(fh, **arrays)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+class ChunkCache:
+    """A directory of finished chunks of one sweep.
+
+    Parameters
+    ----------
+    directory : str or os.PathLike
+        Created if missing.
+    key : str
+        :func:`sweep_key` of the sweep; a directory holding another sweep's
+        chunks is refused.  One sweep at a time may use a directory: stale
+        temporary files (of a killed writer) are removed on opening.
+
+    Raises
+    ------
+    ValueError
+        If the directory belongs to a different sweep.
+    """
+
+    MANIFEST = "sweep.json"
+
+    def __init__(self, directory, key: str):
+        self.directory = os.fspath(directory)
+        os.makedirs(self.directory, exist_ok=True)
+        manifest = os.path.join(self.directory, self.MANIFEST)
+        if os.path.exists(manifest):
+            with open(manifest) as fh:
+                old = json.load(fh)
+            if old.get("key") != key:
+                raise ValueError(
+                    f"cache directory {self.directory!r} holds a different sweep "
+                    "(other factory, points, method or settings); use an empty directory"
+                )
+        else:
+            fd, tmp = tempfile.mkstemp(dir=self.directory, prefix=".tmp-")
+            with os.fdopen(fd, "w") as fh:
+                json.dump({"key": key, "version": CACHE_VERSION}, fh)
+            os.replace(tmp, manifest)
+        self.key = key
+        # temporary files of a writer that was killed mid-write (one sweep
+        # writes to a cache at a time)
+        for name in os.listdir(self.directory):
+            if name.startswith(".tmp-"):
+                try:
+                    os.unlink(os.path.join(self.directory, name))
+                except OSError:
+                    pass
+
+    def _path(self, index: int) -> str:
+        return os.path.join(self.directory, f"chunk-{index:06d}.npz")
+
+    def load(self, index: int):
+        """Records and reasons of a finished chunk, or None."""
+        path = self._path(index)
+        if not os.path.exists(path):
+            return None
+        with np.load(path, allow_pickle=False) as data:
+            columns = [data[name] for name in RECORD_FIELDS]
+            reasons = [str(r) for r in data["reasons"]]
+        records = [tuple(c[i].item() for c in columns) for i in range(len(reasons))]
+        return records, reasons
+
+    def store(self, index: int, records, reasons) -> None:
+        """Write one finished chunk atomically."""
+        columns = _columns(records)
+        _atomic_save(self._path(index), reasons=np.array(reasons, dtype=str), **columns)
+
+
+_DTYPES = dict(growth=float, stable=bool, crossing=np.int8, theta=float, error=float,
+               harmonics=np.int32, seconds=float, failed=bool)
+
+
+def _columns(records) -> dict[str, np.ndarray]:
+    return {name: np.array([r[i] for r in records], dtype=_DTYPES[name])
+            for i, name in enumerate(RECORD_FIELDS)}
+
+
+# ----------------------------------------------------------------- progress
+class Progress:
+    """A one-line progress reporter on stderr, silent for short sweeps.
+
+    Parameters
+    ----------
+    total : int
+        Number of points.
+    label : str
+        Prefix of the line.
+    enabled : bool
+        False: never write.
+    stream : file, optional
+        Default ``sys.stderr``.
+    """
+
+    def __init__(self, total: int, label: str = "sweep", enabled: bool = True, stream=None):
+        self.total, self.label, self.enabled = total, label, enabled
+        self.stream = stream or sys.stderr
+        self.done = 0
+        self.start = time.perf_counter()
+        self._last = -np.inf
+        self._written = False
+
+    def update(self, n: int) -> None:
+        """Count ``n`` more finished points and maybe write a line."""
+        self.done += n
+        now = time.perf_counter()
+        elapsed = now - self.start
+        if not self.enabled or elapsed < PROGRESS_DELAY or now - self._last < PROGRESS_INTERVAL:
+            return
+        self._last = now
+        frac = self.done / max(self.total, 1)
+        left = elapsed * (1 - frac) / frac if frac > 0 else float("nan")
+        self.stream.write(
+            f"\r{self.label}: {self.done}/{self.total} points ({100 * frac:.0f}%), "
+            f"{elapsed:.0f} s elapsed, ~{left:.0f} s left   "
+        )
+        self.stream.flush()
+        self._written = True
+
+    def close(self) -> None:
+        """Finish the line, if one was written."""
+        if self._written:
+            self.stream.write(f"\r{self.label}: {self.done}/{self.total} points, "
+                              f"{time.perf_counter() - self.start:.1f} s{' ' * 20}\n")
+            self.stream.flush()
+
+
+# -------------------------------------------------------------------- sweep
+@dataclass(frozen=True)
+class SweepOutcome:
+    """Records of every point of a sweep, in input order.
+
+    Attributes
+    ----------
+    columns : dict of str to ndarray, shape (m,)
+        One array per name of :data:`RECORD_FIELDS`.
+    reasons : list of str
+        Failure reason per point ("" if good).
+    timings : dict
+        ``wall`` (s), ``evaluation`` (s summed over points, including cached
+        ones), ``workers``, ``chunks``, ``chunks_from_cache``, ``chunk_size``.
+    """
+
+    columns: dict
+    reasons: list
+    timings: dict
+
+
+def choose_chunk_size(n_points: int, workers: int) -> int:
+    """Chunk size giving about :data:`CHUNKS_PER_WORKER` chunks per worker."""
+    return int(max(1, min(MAX_CHUNK, -(-n_points // (CHUNKS_PER_WORKER * max(workers, 1))))))
+
+
+def run_points(
+    factory,
+    points: Sequence[tuple[float, float]],
+    method: str = "hill",
+    tol: float = 1e-8,
+    options: dict | None = None,
+    executor: Executor | None = None,
+    cache=None,
+    progress: bool = True,
+    chunk_size: int | None = None,
+    label: str = "sweep",
+) -> SweepOutcome:
+    """Evaluate a factory at many points, in parallel chunks, optionally resumable.
+
+    Parameters
+    ----------
+    factory : callable
+        ``factory(x, y) -> PeriodicSystem``; picklable for a process pool.
+    points : sequence of (float, float), length m
+    method : {"hill", "monodromy"}
+    tol : float
+        Requested accuracy of the exponents.
+    options : dict, optional
+        Further keyword arguments of the analyzer.
+    executor : concurrent.futures.Executor, optional
+        Default: a :class:`~concurrent.futures.ProcessPoolExecutor` with
+        :func:`default_workers` processes, made and shut down here (or the
+        calling process, for fewer than :data:`MIN_POINTS_FOR_POOL` points).
+    cache : str or os.PathLike, optional
+        Directory for finished chunks; an interrupted sweep resumes from it.
+    progress : bool
+        Report progress on stderr for sweeps longer than
+        :data:`PROGRESS_DELAY` seconds.
+    chunk_size : int, optional
+        Points per chunk; default :func:`choose_chunk_size`.  Part of the
+        cache key.
+    label : str
+        Prefix of the progress line.
+
+    Returns
+    -------
+    SweepOutcome
+    """
+    check_method(method)
+    options = dict(options or {})
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    m = len(pts)
+    own_executor = executor is None
+    if own_executor:
+        workers = default_workers() if m >= MIN_POINTS_FOR_POOL else 1
+    else:
+        workers = getattr(executor, "_max_workers", None) or default_workers()
+    if chunk_size is None:
+        chunk_size = choose_chunk_size(m, workers)
+    chunk_size = int(chunk_size)
+    if chunk_size < 1:
+        raise ValueError(f"chunk_size must be a positive integer, got {chunk_size!r}")
+    bounds = [(i, min(i + chunk_size, m)) for i in range(0, m, chunk_size)]
+    store = ChunkCache(cache, sweep_key(factory, pts, method, tol, options, chunk_size)) if cache else None
+
+    t0 = time.perf_counter()
+    results: dict[int, tuple] = {}
+    if store is not None:
+        for c in range(len(bounds)):
+            loaded = store.load(c)
+            if loaded is not None:
+                results[c] = loaded
+    from_cache = len(results)
+    pending = [c for c in range(len(bounds)) if c not in results]
+    bar = Progress(m, label, progress)
+    bar.update(sum(len(results[c][0]) for c in results))
+
+    if pending:
+        if own_executor:
+            executor = SerialExecutor() if workers == 1 else ProcessPoolExecutor(max_workers=workers)
+        try:
+            parent = os.getpid()
+            futures = {
+                executor.submit(_run_chunk, factory, pts[bounds[c][0]:bounds[c][1]].tolist(),
+                                method, tol, options, parent): c
+                for c in pending
+            }
+            for future in as_completed(futures):
+                c = futures[future]
+                records, reasons = future.result()
+                if store is not None:
+                    store.store(c, records, reasons)
+                results[c] = (records, reasons)
+                bar.update(len(records))
+        finally:
+            if own_executor:
+                executor.shutdown(wait=True, cancel_futures=True)
+    bar.close()
+    records = [r for c in range(len(bounds)) for r in results[c][0]]
+    reasons = [r for c in range(len(bounds)) for r in results[c][1]]
+    columns = _columns(records) if records else {n: np.array([], dtype=_DTYPES[n]) for n in RECORD_FIELDS}
+    timings = {
+        "wall": time.perf_counter() - t0,
+        "evaluation": float(columns["seconds"].sum()),
+        "workers": int(workers),
+        "chunks": len(bounds),
+        "chunks_from_cache": from_cache,
+        "chunk_size": chunk_size,
+    }
+    return SweepOutcome(columns, reasons, timings)

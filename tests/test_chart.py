@@ -1,0 +1,193 @@
+"""Stability charts: verdicts, failures, save/load, parallel and resumable sweeps."""
+
+import os
+import pickle
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.special import mathieu_a, mathieu_b
+
+import hill
+from hill.chart import MathieuFactory, StabilityChart, driveline_factory, stability_chart
+from hill.sweep import SerialExecutor, limit_blas_threads
+
+ROOT = Path(__file__).resolve().parents[1]
+
+#: Mathieu grid used throughout: (q, a) points, cheap and with exact answers.
+Q = np.linspace(0.2, 3.0, 8)
+A = np.linspace(-1.5, 6.5, 9)
+
+
+def exact_mathieu_stable(q, a):
+    """Ince-Strutt verdict from scipy: stable bands (a0, b1), (a1, b2), ..."""
+    bands = [(mathieu_a(m, q), mathieu_b(m + 1, q)) for m in range(6)]
+    return any(lo < a < hi for lo, hi in bands)
+
+
+class FailingFactory:
+    """Mathieu at q = x / 2, except that x == 1 raises."""
+
+    def __call__(self, x, y):
+        if x == 1.0:
+            raise RuntimeError("no system here")
+        return MathieuFactory()(0.5 * x, y)
+
+
+@pytest.fixture(scope="module")
+def mathieu_chart():
+    return stability_chart(MathieuFactory(), ("q", Q), ("a", A), executor=SerialExecutor(), progress=False)
+
+
+def test_chart_matches_ince_strutt(mathieu_chart):
+    c = mathieu_chart
+    assert c.shape == (A.size, Q.size)
+    expected = np.array([[exact_mathieu_stable(q, a) for q in Q] for a in A])
+    # grid points lie off the curves by more than the solver's error
+    assert np.array_equal(c.stable, expected)
+    assert not c.failed.any()
+    # multipliers of a's odd tongues are -1, even +1
+    iy, ix = np.argwhere(~c.stable)[0]
+    assert c.crossing_name(iy, ix) in hill.chart.CROSSINGS
+    assert c.fixed == {"zeta": 0.0}
+    assert c.method == "hill" and c.settings["tol"] == 1e-8
+
+
+def test_chart_roundtrip_bit_for_bit(mathieu_chart, tmp_path):
+    path = tmp_path / "chart.npz"
+    mathieu_chart.save(path)
+    back = StabilityChart.load(path)
+    assert back.same_as(mathieu_chart)
+    assert back.timings == mathieu_chart.timings
+    with pytest.raises(ValueError):
+        np.savez(tmp_path / "other.npz", a=np.zeros(2))
+        StabilityChart.load(tmp_path / "other.npz")
+
+
+def test_chart_is_frozen(mathieu_chart):
+    with pytest.raises(Exception):
+        mathieu_chart.growth[0, 0] = 1.0
+    with pytest.raises(Exception):
+        mathieu_chart.method = "x"
+
+
+def test_failures_recorded_never_stable():
+    c = stability_chart(FailingFactory(), ("x", [0.5, 1.0, 1.5]), ("a", [0.2, 3.0]),
+                        executor=SerialExecutor(), progress=False,
+                        options={"max_harmonics": 2}, tol=1e-14)
+    assert c.failed[:, 1].all() and not c.stable[:, 1].any()
+    assert all("no system here" in r for (iy, ix), r in c.failures.items() if ix == 1)
+    # non-converged points (tol unreachable at 2 harmonics) are failed too, with the reason
+    assert c.failed.all() and not c.stable.any()
+    assert any("did not reach" in r for r in c.failure_reason)
+
+
+def test_monodromy_method_agrees(mathieu_chart):
+    q, a = Q[::3], A[::2]
+    c = stability_chart(MathieuFactory(), ("q", q), ("a", a), method="monodromy",
+                        executor=SerialExecutor(), progress=False)
+    assert c.method == "monodromy"
+    sub = mathieu_chart.stable[::2, ::3]
+    assert np.array_equal(c.stable, sub)
+    assert (c.harmonics == -1).all()
+
+
+def test_default_process_pool_matches_serial(mathieu_chart):
+    c = stability_chart(MathieuFactory(), ("q", Q), ("a", A), progress=False)
+    assert c.timings["workers"] == (os.cpu_count() or 1)
+    assert np.array_equal(c.growth, mathieu_chart.growth)
+    assert np.array_equal(c.stable, mathieu_chart.stable)
+
+
+def test_progress_reporter_writes_only_when_slow(capsys):
+    stability_chart(MathieuFactory(), ("q", Q[:2]), ("a", A[:2]), executor=SerialExecutor())
+    assert capsys.readouterr().err == ""
+
+
+def test_bad_arguments():
+    with pytest.raises(ValueError):
+        stability_chart(MathieuFactory(), ("q", Q), ("a", A), method="euler")
+    with pytest.raises(ValueError):
+        stability_chart(MathieuFactory(), ("q", []), ("a", A))
+    with pytest.raises(ValueError):
+        driveline_factory(x="speed")
+    with pytest.raises(ValueError):
+        driveline_factory(x="offset_deg", y="tau_frac")  # f0 nowhere
+
+
+def test_driveline_factory_picklable_and_parameters():
+    from hill.models import Driveline
+
+    f = driveline_factory(c_d=0.004)
+    g = pickle.loads(pickle.dumps(f))
+    assert g == f
+    d, f0 = f.model(1.5, 3.0)
+    assert f0 == 1.5 and d.delta == pytest.approx(np.radians(3.0)) and d.gamma == -d.delta
+    assert d.c_d == 0.004
+    t = driveline_factory(x="f0", y="tau_frac", offset_deg=0.0, c_d=0.01)
+    d, _ = t.model(1.0, 0.5)
+    assert d.tau == pytest.approx(0.5 * Driveline().tau_max)
+    r = driveline_factory(x="f0", y="r_d")
+    d, _ = r.model(1.0, 2.0)
+    assert d.c_d == pytest.approx(2.0 * d.xi_v)
+    system = f(1.2, 2.0)
+    assert system.omega == pytest.approx(2.4) and system.n == 9
+    assert f.fixed["c_d"] == 0.004 and f.fixed["x"] == "f0"
+
+
+def test_blas_limit_runs():
+    # True where an OpenBLAS is loaded (numpy's wheels); never raises
+    assert limit_blas_threads(1) in (True, False)
+
+
+SWEEP_SCRIPT = textwrap.dedent("""
+    import sys, numpy as np
+    from hill.chart import MathieuFactory, stability_chart
+    from hill.sweep import SerialExecutor
+    chart = stability_chart(MathieuFactory(), ("q", np.linspace(0.1, 3, 40)), ("a", np.linspace(-1, 9, 10)),
+                            executor=SerialExecutor(), cache=sys.argv[1], progress=False, chunk_size=8)
+    chart.save(sys.argv[2])
+""")
+
+
+def _chunks(directory):
+    return sorted(p.name for p in Path(directory).glob("chunk-*.npz"))
+
+
+def test_killed_sweep_resumes(tmp_path):
+    cache = tmp_path / "cache"
+    script = tmp_path / "sweep.py"
+    script.write_text(SWEEP_SCRIPT)
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen([sys.executable, str(script), str(cache), str(tmp_path / "a.npz")], env=env)
+    deadline = time.monotonic() + 40
+    while len(_chunks(cache) if cache.exists() else []) < 4 and time.monotonic() < deadline:
+        time.sleep(0.02)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    done = _chunks(cache)
+    assert 4 <= len(done) < 50, "the sweep should have been killed part way"
+    stamps = {name: (cache / name).stat().st_mtime_ns for name in done}
+    # resume: finished chunks are reused untouched, the rest computed
+    subprocess.run([sys.executable, str(script), str(cache), str(tmp_path / "b.npz")], env=env, check=True)
+    assert {n: (cache / n).stat().st_mtime_ns for n in done} == stamps
+    resumed = StabilityChart.load(tmp_path / "b.npz")
+    assert resumed.timings["chunks_from_cache"] >= len(done)
+    # an uninterrupted sweep gives the same chart
+    subprocess.run([sys.executable, str(script), str(tmp_path / "fresh"), str(tmp_path / "c.npz")],
+                   env=env, check=True)
+    assert resumed.same_as(StabilityChart.load(tmp_path / "c.npz"))
+    assert not list(cache.glob(".tmp-*"))
+
+
+def test_cache_refuses_other_sweep(tmp_path):
+    stability_chart(MathieuFactory(), ("q", Q[:2]), ("a", A[:2]), executor=SerialExecutor(),
+                    cache=tmp_path, progress=False)
+    with pytest.raises(ValueError, match="different sweep"):
+        stability_chart(MathieuFactory(0.1), ("q", Q[:2]), ("a", A[:2]), executor=SerialExecutor(),
+                        cache=tmp_path, progress=False)
