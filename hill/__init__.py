@@ -8,6 +8,9 @@ cross-check lives in the separate package :mod:`floquet_ref`.
 from .result import STABILITY_TOL, ConvergenceWarning, FloquetResult, canonical_exponents
 from .system import PeriodicSystem
 from .solver import analyze
+from . import models
+from .models import Driveline, ValidityWarning
+from .forced import ForcedResponse, ResonanceWarning, driveline_forced_response, forced_response
 
 __all__ = [
     "PeriodicSystem",
@@ -16,5 +19,12 @@ __all__ = [
     "ConvergenceWarning",
     "canonical_exponents",
     "STABILITY_TOL",
+    "models",
+    "Driveline",
+    "ValidityWarning",
+    "forced_response",
+    "driveline_forced_response",
+    "ForcedResponse",
+    "ResonanceWarning",
 ]
 __version__ = "0.1.0"

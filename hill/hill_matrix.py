@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
+from ._threads import blas_threads_for
 from .system import PeriodicSystem
 
 __all__ = ["HillSpectrum", "hill_spectrum", "block_toeplitz"]
@@ -195,6 +196,11 @@ def hill_spectrum(system: PeriodicSystem, N: int) -> HillSpectrum:
     -------
     HillSpectrum
     """
+    with blas_threads_for(system.state_dim * (2 * N + 1)):
+        return _hill_spectrum(system, N)
+
+
+def _hill_spectrum(system: PeriodicSystem, N: int) -> HillSpectrum:
     s = system.state_dim
     K = 2 * N + 1
     P0, B = pencil_matrices(system, N)

@@ -27,6 +27,13 @@ DEFAULT_MAX_SIZE = 2400
 #: of its first term.
 GEOMETRIC_RATIO_MAX = 0.3
 
+#: A truncation change at most this fraction of omega means the coarser
+#: truncation already had about four correct digits: its eigenvectors are
+#: resolved and the changes that follow decay at the asymptotic rate.  Larger
+#: changes (a selection that still moves between truncations) never feed the
+#: geometric tail estimate.
+ASYMPTOTIC_CHANGE = 1e-4
+
 #: Smallest truncation tried first by the adaptive scheme.
 MIN_HARMONICS = 2
 
@@ -69,23 +76,30 @@ def _solve(system: PeriodicSystem, N: int):
     }
 
 
-def _truncation_error(changes: list[float]) -> float:
+def _truncation_error(changes: list[float], omega: float) -> float:
     """Error estimate of the finest truncation from the successive changes.
 
     With one change, the change itself (the coarser result's error bounds the
-    finer one's when convergence is monotone).  With two or more, if the last
-    two changes shrink geometrically by a ratio ``r < GEOMETRIC_RATIO_MAX``,
-    the remaining error of the finest result is that of a geometric tail,
-    ``d_last r / (1 - r)``; otherwise the last change.
+    finer one's when convergence is monotone).  With two or more, if the
+    previous change was already in the asymptotic regime (at most
+    ``ASYMPTOTIC_CHANGE * omega``) and the last two changes shrink by a ratio
+    ``r < GEOMETRIC_RATIO_MAX``, the remaining error of the finest result is
+    that of a geometric tail, ``d_last r / (1 - r)``; otherwise the last
+    change.
     """
     if not changes:
         return np.inf
     d = changes[-1]
-    if len(changes) >= 2 and changes[-2] > 0:
+    if len(changes) >= 2 and 0 < changes[-2] <= ASYMPTOTIC_CHANGE * omega:
         r = d / changes[-2]
         if r < GEOMETRIC_RATIO_MAX:
             return d * r / (1.0 - r)
     return d
+
+
+def _liouville(run, system: PeriodicSystem) -> float:
+    """|sum of Re(exponents) - mean trace|: zero for the true exponents."""
+    return abs(run["exponents"].real.sum() - system.mean_trace().real)
 
 
 def _next_harmonics(N: int, bandwidth: int) -> int:
@@ -168,7 +182,7 @@ def analyze(
         N_coarse = int(harmonics) - max(1, H)
         runs = ([_solve(system, N_coarse)] if N_coarse >= 1 else []) + [_solve(system, int(harmonics))]
         changes = [_match_error(b["exponents"], a["exponents"], omega) for a, b in zip(runs, runs[1:])]
-        trunc_err = _truncation_error(changes)
+        trunc_err = _truncation_error(changes, omega)
     else:
         N = max(MIN_HARMONICS, 2 * H)
         runs = [_solve(system, N)]
@@ -179,14 +193,13 @@ def analyze(
                 break
             runs.append(_solve(system, N_next))
             changes.append(_match_error(runs[-1]["exponents"], runs[-2]["exponents"], omega))
-            trunc_err = _truncation_error(changes)
-            if trunc_err <= tol:
+            if max(_truncation_error(changes, omega), _liouville(runs[-1], system)) <= tol:
                 break
-        trunc_err = _truncation_error(changes)
+        trunc_err = _truncation_error(changes, omega)
     history = [(b["N"], d) for b, d in zip(runs[1:], changes)]
     final = runs[-1]
     lam = final["exponents"]
-    liouville = abs(lam.real.sum() - system.mean_trace().real)
+    liouville = _liouville(final, system)
     error = max(trunc_err, liouville)
     converged = bool(error <= tol)
     elapsed = time.perf_counter() - t_start
