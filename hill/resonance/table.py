@@ -25,7 +25,7 @@ PREDICTED_KEYS = ("f0", "formula", "kind", "families", "order", "modes", "spread
 #: Further record keys once a table has been verified.
 VERIFIED_KEYS = (
     "unstable", "f0_lo", "f0_hi", "width", "growth_rate", "f0_peak",
-    "participation", "shares", "confirmed", "open", "evaluations", "warnings",
+    "participation", "shares", "confirmed", "open", "intervals", "evaluations", "warnings",
 )
 
 #: How each record key is read back from CSV text.
@@ -53,8 +53,10 @@ class Verification:
     f0_peak : float
         Where ``growth_rate`` was found.
     shares : tuple of (str, float)
-        Energy share of each mode in the dominant exponent's eigenvector at
-        ``f0_peak`` (see :mod:`hill.resonance.verify`), largest first.
+        Resonant energy share of each mode in the dominant exponent's
+        eigenvector at ``f0_peak``, largest first, then ``("off", x)``: the
+        fraction of energy off every mode's resonance (see
+        :func:`hill.resonance.verify.mode_shares`).
     participation : tuple of str
         Modes whose share is at least ``PARTICIPATION_MIN``.
     confirmed : bool or None
@@ -63,6 +65,9 @@ class Verification:
     open : str
         ``""``; or ``"lo"``, ``"hi"``, ``"lo,hi"`` when that boundary was not
         found within the probed range (the interval continues beyond it).
+    intervals : tuple of (float, float)
+        The unstable sub-intervals attributed to the row (more than one when
+        a stable gap splits the zone); ``f0_lo``/``f0_hi`` are their hull.
     evaluations : int
         Floquet evaluations spent on this row (shared scan points are
         charged to the first row that used them).
@@ -80,14 +85,17 @@ class Verification:
     participation: tuple[str, ...] = ()
     confirmed: bool | None = None
     open: str = ""
+    intervals: tuple[tuple[float, float], ...] = ()
     evaluations: int = 0
     warnings: int = 0
 
     @property
     def width(self) -> float | None:
-        """``f0_hi - f0_lo``, None if stable."""
+        """Total length of the unstable intervals (``f0_hi - f0_lo`` for one); None if stable."""
         if self.f0_lo is None or self.f0_hi is None:
             return None
+        if len(self.intervals) > 1:
+            return float(sum(b - a for a, b in self.intervals))
         return self.f0_hi - self.f0_lo
 
 
@@ -139,6 +147,7 @@ class ResonanceRow:
                 "participation": LIST_SEP.join(v.participation),
                 "shares": LIST_SEP.join(f"{n}={s:.4f}" for n, s in v.shares),
                 "confirmed": v.confirmed, "open": v.open,
+                "intervals": LIST_SEP.join(f"{a!r}:{b!r}" for a, b in v.intervals),
                 "evaluations": v.evaluations, "warnings": v.warnings,
             })
         return rec
@@ -285,7 +294,10 @@ class ResonanceTable:
                     unstable=rec["unstable"], f0_lo=rec["f0_lo"], f0_hi=rec["f0_hi"],
                     growth_rate=rec["growth_rate"], f0_peak=rec["f0_peak"], shares=shares,
                     participation=_split(rec["participation"]), confirmed=rec["confirmed"],
-                    open=rec["open"] or "", evaluations=rec["evaluations"], warnings=rec["warnings"],
+                    open=rec["open"] or "",
+                    intervals=tuple(tuple(float(x) for x in item.split(":"))
+                                    for item in _split(rec["intervals"])),
+                    evaluations=rec["evaluations"], warnings=rec["warnings"],
                 )
             rows.append(ResonanceRow(
                 f0=rec["f0"], formula=rec["formula"] or "", kind=Kind(rec["kind"]),
@@ -309,7 +321,7 @@ class ResonanceTable:
                     "yes" if v.unstable else "no",
                     _num(v.f0_lo, "lo" in v.open), _num(v.f0_hi, "hi" in v.open),
                     _num(v.width, bool(v.open)), f"{v.growth_rate:.3g}",
-                    ", ".join(f"{n} {s:.2f}" for n, s in v.shares if s >= 0.005) or "-",
+                    ", ".join(f"{n} {s:.2f}" for n, s in v.shares if s >= 0.005 and n != "off") or "-",
                     {True: "yes", False: "no", None: "-"}[v.confirmed],
                 ]
             body.append(cells)

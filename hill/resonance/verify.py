@@ -12,18 +12,24 @@ interval*.  For each interval:
 2. its largest growth rate is found with
    :func:`scipy.optimize.minimize_scalar` (bounded) around the best sample;
 3. at that point the dominant exponent's eigenvector gives each mode's
-   *energy share*: the harmonic content ``|Q_kj|^2`` weighted by the squared
-   physical frequency ``(Im lam + (k + shift) omega)^2`` of harmonic ``k``
-   and the mean mass ``M_jj``, summed over the mode's coordinates.  (Plain
-   displacement shares would hide a stiff mode next to a soft one: in the
-   driveline's torsion-bending zone the bending displacement is a few tenths
-   of a percent although it carries a sixth of the energy.)
+   *resonant energy share* (:func:`mode_shares`): the harmonic content
+   ``|Q_kj|^2`` weighted by the squared physical frequency
+   ``(Im lam + (k + shift) omega)^2`` of harmonic ``k`` and the mean mass
+   ``M_jj``, summed over the mode's coordinates and the harmonics near the
+   mode's own frequency.  (Plain displacement shares would hide a stiff mode
+   next to a soft one: in the driveline's torsion-bending zone the bending
+   displacement is a few tenths of a percent although it carries a fifth of
+   the energy.  Counting off-resonant harmonics would credit the torsion
+   mode in bending zones, where the torsion coordinate is merely dragged
+   along at the bending frequency by the inertia coupling.)
 4. it is *whirl* if the nominal system (no parametric terms) is itself
    unstable at the peak and accounts for at least ``WHIRL_FRACTION`` of the
    growth rate there; otherwise it is parametric and goes to the predicted
    row whose window it overlaps, preferring rows whose modes the
-   eigenvector confirms, then the nearest.  Parametric intervals that no
-   window overlaps become ``unpredicted`` rows.
+   eigenvector confirms, then free rows, then the nearest.  A row already
+   holding an interval takes another only if the eigenvector confirms it (a
+   zone split by a stable gap).  Parametric intervals that no window
+   overlaps become ``unpredicted`` rows.
 
 A row is *confirmed* when each of its modes has a share of at least
 ``PARTICIPATION_MIN`` and together they hold at least ``CONFIRM_SHARE`` of
@@ -56,11 +62,18 @@ __all__ = [
     "HARMONIC_MARGIN",
 ]
 
-#: A mode takes part in an exponent when its energy share is at least this.
-#: The driveline's weakest genuine partner (bending in the torsion-bending
-#: zone at 6 degrees) holds about 0.15; leakage of a non-resonant mode through
-#: the misalignment coupling stays below about 0.01.
+#: A mode takes part in an exponent when its resonant energy share is at
+#: least this.  The driveline's weakest genuine partner (bending in the
+#: torsion-bending zone at 6 degrees) holds about 0.2; a mode outside the
+#: combination stays below 0.01.
 PARTICIPATION_MIN = 0.05
+
+#: Half-width of the band around a mode's natural frequency, relative to it,
+#: in which its coordinates' harmonics count as resonant.  Zones at 6 degrees
+#: are detuned by up to 8 % (the f2 zone reaches down to 0.92 f2); off-resonant
+#: response sits at other multiples (torsion driven near 1 or 4 against
+#: f_phi = 0.125).
+RESONANCE_BAND = 0.25
 
 #: A row is confirmed when its modes together hold at least this share.
 CONFIRM_SHARE = 0.5
@@ -158,7 +171,17 @@ class _Probe:
 
 
 def mode_shares(result: FloquetResult, system: PeriodicSystem, modes, index: int | None = None):
-    """Energy share of each mode in one exponent's eigenvector.
+    """Resonant energy share of each mode in one exponent's eigenvector.
+
+    The energy of harmonic ``k`` of coordinate ``j`` is taken as
+    ``M_jj nu_k^2 |Q_kj|^2`` (kinetic; ``nu_k = Im lam + (k + shift) omega``
+    is its physical frequency).  A mode's share counts only the harmonics of
+    its own coordinates whose frequency is near the mode's natural frequency,
+    ``||nu_k| - w| <= min(RESONANCE_BAND w, omega / 2)``: a coordinate driven
+    far off its resonance (the driveline's torsion coordinate follows the
+    bending motion through the inertia coupling) moves, but its mode does not
+    resonate.  Shares are normalised over the resonant energy; the fraction
+    of the total energy that is off resonance is returned as ``"off"``.
 
     Parameters
     ----------
@@ -173,32 +196,35 @@ def mode_shares(result: FloquetResult, system: PeriodicSystem, modes, index: int
     Returns
     -------
     tuple of (str, float)
-        ``(mode name, share)``, largest first; shares of coordinates in no
-        mode appear as ``"other"`` if above 1e-3.
+        ``(mode name, share)`` largest first, then ``("off", fraction)``.
     """
     d = result.dominant if index is None else int(index)
     h = np.asarray(result.harmonic_content[d])  # (2N+1, n)
     N = (h.shape[0] - 1) // 2
+    shift = int(np.asarray(result.info.get("harmonic_shift", np.zeros(d + 1, int)))[d])
+    nu = result.exponents[d].imag + (np.arange(-N, N + 1) + shift) * result.omega
     if system.order == 2:
-        shift = int(result.info.get("harmonic_shift", np.zeros(1, int))[d])
-        nu = result.exponents[d].imag + (np.arange(-N, N + 1) + shift) * result.omega
         mass = np.real(np.diag(system.coefficients["M"][system.bandwidth_of("M")]))
-        e = (nu[:, None] ** 2 * h * mass[None, :]).sum(axis=0)
-        if not np.sum(e) > 0:
-            e = h.sum(axis=0)
+        E = nu[:, None] ** 2 * h * mass[None, :]
     else:
-        e = h.sum(axis=0)
-    e = e / e.sum()
-    out = [(m.name, float(e[list(m.coordinates)].sum())) for m in modes]
-    covered = {c for m in modes for c in m.coordinates}
-    rest = float(sum(e[j] for j in range(e.size) if j not in covered))
-    if rest > 1e-3:
-        out.append(("other", rest))
-    return tuple(sorted(out, key=lambda t: -t[1]))
+        E = h.copy()
+    total = E.sum()
+    if not total > 0:
+        E, total = h, h.sum()
+    res = []
+    for m in modes:
+        band = min(RESONANCE_BAND * m.frequency, 0.5 * result.omega)
+        near = np.abs(np.abs(nu) - m.frequency) <= band
+        res.append(float(E[np.ix_(near, list(m.coordinates))].sum()) if m.coordinates else 0.0)
+    resonant = sum(res)
+    if resonant <= 0:
+        return tuple((m.name, 0.0) for m in modes) + (("off", 1.0),)
+    out = sorted(((m.name, r / resonant) for m, r in zip(modes, res)), key=lambda t: -t[1])
+    return tuple(out) + (("off", float(1.0 - resonant / total)),)
 
 
 def _participating(shares) -> tuple[str, ...]:
-    return tuple(n for n, s in shares if s >= PARTICIPATION_MIN)
+    return tuple(n for n, s in shares if n != "off" and s >= PARTICIPATION_MIN)
 
 
 def _confirms(row: ResonanceRow, shares) -> bool:
@@ -374,21 +400,25 @@ def verify(
         i = j + 1
 
     # ---- attribution: strongest intervals choose first
-    verdict: dict[int, tuple[_Interval, ResonanceRow]] = {}
+    verdict: dict[int, list[_Interval]] = {}
     extra: list[ResonanceRow] = []
     for iv in sorted(intervals, key=lambda iv: -iv.peak.margin):
         if iv.whirl:
             extra.append(_found_row(Kind.WHIRL, iv, modes))
             continue
-        cands = [r for r in predicted if id(r) not in verdict
-                 and win(r)[0] <= iv.hi and win(r)[1] >= iv.lo]
+        cands = [r for r in predicted if win(r)[0] <= iv.hi and win(r)[1] >= iv.lo]
+        # a row already holding a (stronger) interval takes another one only
+        # if the eigenvector confirms it: a zone split by a stable gap
+        cands = [r for r in cands if id(r) not in verdict or _confirms(r, iv.shares)]
         if not cands:
             extra.append(_found_row(Kind.UNPREDICTED, iv, modes))
             continue
-        best = min(cands, key=lambda r: (not _confirms(r, iv.shares),
+        best = min(cands, key=lambda r: (not _confirms(r, iv.shares), id(r) in verdict,
                                          max(iv.lo - r.f0, r.f0 - iv.hi, 0.0),
                                          abs(r.f0 - iv.peak.p)))
-        verdict[id(best)] = (iv, best)
+        verdict.setdefault(id(best), []).append(iv)
+    claimed = [(iv.lo, iv.hi) for ivs in verdict.values() for iv in ivs] + \
+        [(r.verification.f0_lo, r.verification.f0_hi) for r in extra]
 
     rows = []
     for row in table.rows:
@@ -396,16 +426,25 @@ def verify(
             continue  # re-verifying drops old found rows
         evals, warns = charge.get(id(row), [0, 0])
         if id(row) in verdict:
-            iv, _ = verdict[id(row)]
+            ivs = sorted(verdict[id(row)], key=lambda iv: iv.lo)
+            iv = max(ivs, key=lambda iv: iv.peak.margin)  # strongest: peak and shares
+            open_ = ",".join(o for o in ("lo", "hi")
+                             if (o == "lo" and "lo" in ivs[0].open) or (o == "hi" and "hi" in ivs[-1].open))
             ver = Verification(
-                unstable=True, f0_lo=iv.lo, f0_hi=iv.hi, growth_rate=iv.peak.result.growth_rate,
+                unstable=True, f0_lo=ivs[0].lo, f0_hi=ivs[-1].hi,
+                growth_rate=iv.peak.result.growth_rate,
                 f0_peak=iv.peak.p, shares=iv.shares, participation=_participating(iv.shares),
-                confirmed=_confirms(row, iv.shares), open=iv.open,
-                evaluations=evals + iv.evaluations, warnings=warns + iv.warnings,
+                confirmed=_confirms(row, iv.shares), open=open_,
+                intervals=tuple((x.lo, x.hi) for x in ivs),
+                evaluations=evals + sum(x.evaluations for x in ivs),
+                warnings=warns + sum(x.warnings for x in ivs),
             )
         else:
+            # largest growth over the window's stable samples (samples inside
+            # an interval attributed elsewhere belong to that zone)
             a, b = win(row)
-            inside = [probe.cache[p] for p in pts if a <= p <= b] or [probe(row.f0)]
+            inside = [probe.cache[p] for p in pts if a <= p <= b
+                      and not any(lo_ <= p <= hi_ for lo_, hi_ in claimed)] or [probe(row.f0)]
             top = max(inside, key=lambda q: q.margin)
             ver = Verification(unstable=False, f0_lo=None, f0_hi=None,
                                growth_rate=top.result.growth_rate, f0_peak=top.p,
@@ -463,7 +502,7 @@ def _resolve(probe: _Probe, pts, i, j, xtol, nominal_of, modes) -> _Interval:
 def _found_row(kind: Kind, iv: _Interval, modes) -> ResonanceRow:
     family = {m.name: m.family for m in modes}
     part = _participating(iv.shares)
-    named = [n for n, _ in iv.shares if n in family]
+    named = [n for n, s in iv.shares if n in family and s > 0]
     if not named:
         fams = ""
     else:
@@ -473,7 +512,7 @@ def _found_row(kind: Kind, iv: _Interval, modes) -> ResonanceRow:
     ver = Verification(
         unstable=True, f0_lo=iv.lo, f0_hi=iv.hi, growth_rate=iv.peak.result.growth_rate,
         f0_peak=iv.peak.p, shares=iv.shares, participation=part, confirmed=None,
-        open=iv.open, evaluations=iv.evaluations, warnings=iv.warnings,
+        open=iv.open, intervals=((iv.lo, iv.hi),), evaluations=iv.evaluations, warnings=iv.warnings,
     )
     return ResonanceRow(f0=iv.peak.p, formula="", kind=kind, families=fams, order=None,
                         modes=part, spread=0.0, verification=ver)
