@@ -1,0 +1,814 @@
+"""Transition curves of a two-parameter family, traced by continuation.
+
+:func:`trace_boundaries` finds the curves that separate stable from unstable
+parameters without filling a fine grid:
+
+1. *Scan.*  A coarse :func:`hill.chart.stability_chart` over the domain;
+   every pair of neighbouring scan points with different verdicts brackets a
+   crossing (a *seed*).
+2. *Seed.*  The crossing on that scan edge is found by ``brentq`` along the
+   edge.
+3. *Continuation.*  From the seed the curve is followed both ways: a secant
+   (tangent) predictor steps ``h`` along the curve, and a corrector finds the
+   root of the indicator along one parameter (the one closer to the curve's
+   normal) with ``brentq``, after bracketing it on the side the indicator's
+   sign points to.  The step grows after easy corrections and shrinks after
+   hard or rejected ones (too large a turn, no bracket).
+4. *Stop.*  A branch ends when it returns to its start (closed curve), when
+   the predictor leaves the domain (the last point is then corrected along
+   the domain edge, so the curve ends exactly on it), or when the step falls
+   below its minimum (recorded as ``"lost"``).
+5. Seeds whose scan edge the traced curves already cross are skipped.
+
+The indicator
+-------------
+The corrector's scalar is ``g = growth_rate - STABILITY_TOL * omega``, whose
+zero set is exactly where the chart's verdict (:attr:`FloquetResult.stable`)
+changes, so traced curves and charts agree by construction.
+
+* A damped system's growth rate crosses zero transversally; the offset
+  ``STABILITY_TOL * omega`` (about 1e-9 omega) moves the root by
+  ``offset / |grad g|``, far below the corrector tolerance for any
+  appreciable gradient.
+* An undamped (Hamiltonian) system's growth rate is *one-sided*: exactly
+  zero (up to rounding, ~1e-13 omega) in the stable region and growing like
+  ``sqrt(c * distance)`` inside a tongue.  ``growth_rate`` alone never
+  changes sign there; ``g`` does (it is ``-offset`` on the stable side), and
+  its root lies ``offset**2 / c`` inside the tongue, about 1e-18: nothing.
+  The price is speed: Brent's interpolation is useless on a square-root
+  profile and falls back to bisection, about ``log2(bracket / xtol)``
+  evaluations per point.  (Smooth alternatives exist for ``+1``/``-1``
+  crossings of conservative systems, e.g. ``(mu_a - s)(mu_b - s)`` for the
+  two multipliers nearest ``s = +-1``, but they need the right multiplier
+  pair and fail away from the curve; bisection on ``g`` is always
+  bracketed.)
+
+Coordinates are scaled to the unit square internally; ``xtol`` and the step
+sizes are fractions of the axis ranges.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+
+from .result import STABILITY_TOL, ConvergenceWarning
+from .sweep import CROSSINGS, FAILED, SerialExecutor, check_method, default_workers, evaluate_point
+
+__all__ = ["Boundary", "BoundaryList", "trace_boundaries", "crossings_parity_mask"]
+
+#: Default scan resolution ``(nx, ny)``.
+DEFAULT_SCAN = (25, 9)
+
+#: Default corrector tolerance, as a fraction of the corrected axis's range.
+DEFAULT_XTOL = 1e-8
+
+#: Largest continuation step, as a fraction of the unit square.
+MAX_STEP = 0.06
+
+#: Smallest continuation step; a branch whose step must fall below it is lost.
+MIN_STEP = 2e-4
+
+#: Below this step a sharp turn is accepted as a corner (two curves meeting),
+#: instead of being rejected.
+CORNER_STEP = 2e-3
+
+#: Largest turn between successive chords accepted above ``CORNER_STEP``.
+MAX_TURN = math.radians(35.0)
+
+#: Initial corrector bracket, as a fraction of the step.
+BRACKET_FRACTION = 0.3
+
+#: How many times the corrector bracket may double before the step is rejected.
+MAX_EXPAND = 4
+
+#: Step growth after a correction smaller than ``EASY_CORRECTION * h``.
+GROW = 1.6
+
+#: Correction (fraction of the step) below which the step grows.
+EASY_CORRECTION = 0.05
+
+#: Correction (fraction of the step) above which the step shrinks.
+HARD_CORRECTION = 0.25
+
+#: Step factor after a hard correction.
+SHRINK = 0.6
+
+#: Iterations of the one-dimensional root finder at most.
+MAX_ROOT_ITERATIONS = 200
+
+#: Fraction of the distance from the model root to the nearest unstable
+#: point by which a one-sided (square-root) model step aims past the root.
+ONE_SIDED_BIAS = 0.05
+
+#: Largest first chord, in steps (the first tangent is a guess).
+FIRST_STEP_REACH = 6.0
+
+#: Points per branch at most.
+MAX_POINTS = 1500
+
+#: A chord from the last point to the start shorter than this many steps
+#: (after the branch has gone at least ``CLOSE_MIN_ARC`` steps) closes it.
+CLOSE_DISTANCE = 1.2
+
+#: Arc length, in initial steps, a branch must cover before it may close.
+CLOSE_MIN_ARC = 4.0
+
+#: Two curves traced in parallel are duplicates when this fraction of the
+#: shorter one's points lie within ``DUPLICATE_DISTANCE`` of the other.
+DUPLICATE_FRACTION = 0.8
+
+#: Distance (unit square) within which a point lies "on" another curve.
+DUPLICATE_DISTANCE = 1e-3
+
+
+# ------------------------------------------------------------------ results
+@dataclass(frozen=True, eq=False)
+class Boundary:
+    """One traced transition curve.
+
+    Attributes
+    ----------
+    points : ndarray, shape (m, 2)
+        ``(x, y)`` along the curve; each point is a root of the indicator in
+        one parameter (see ``corrected``) to ``xtol``.
+    crossing : str
+        Most frequent type of the multiplier leaving the unit circle along
+        the curve: ``"+1"``, ``"-1"`` or ``"complex"``.
+    theta : float
+        Median angle (radians, in [0, pi]) of that multiplier over the points
+        of the dominant crossing type.
+    label : str
+        Zone label (from the factory's ``label`` method or the ``labeler``
+        argument; empty if none).
+    closed : bool
+        Whether the curve closes on itself.
+    ends : tuple of str
+        How each end stopped: ``"edge"`` (on the domain boundary),
+        ``"lost"`` (step underflow) or ``"closed"``.
+    corrected : ndarray of int8, shape (m,)
+        Which parameter (0 for x, 1 for y) was solved for at each point.
+    crossings : ndarray of int8, shape (m,)
+        Crossing code per point (index into :data:`hill.sweep.CROSSINGS`).
+    thetas : ndarray, shape (m,)
+        Multiplier angle per point, from the unstable side of the root.
+    info : dict
+        ``evaluations``, ``unconverged`` (points where the analysis missed
+        its tolerance; their growth rate was still used), ``seed``.
+    """
+
+    points: np.ndarray
+    crossing: str
+    theta: float
+    label: str = ""
+    closed: bool = False
+    ends: tuple = ()
+    corrected: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int8))
+    crossings: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int8))
+    thetas: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    info: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self):
+        for name in ("points", "corrected", "crossings", "thetas"):
+            a = np.array(getattr(self, name), copy=True)
+            a.setflags(write=False)
+            object.__setattr__(self, name, a)
+        object.__setattr__(self, "ends", tuple(self.ends))
+        object.__setattr__(self, "info", dict(self.info))
+
+    @property
+    def x(self) -> np.ndarray:
+        """First coordinate of the points."""
+        return self.points[:, 0]
+
+    @property
+    def y(self) -> np.ndarray:
+        """Second coordinate of the points."""
+        return self.points[:, 1]
+
+    def with_label(self, label: str) -> "Boundary":
+        """A copy with another label."""
+        import dataclasses
+
+        return dataclasses.replace(self, label=str(label))
+
+    def __repr__(self) -> str:
+        return (f"Boundary({len(self.points)} points, crossing={self.crossing!r}, "
+                f"theta={self.theta:.3f}, label={self.label!r}, closed={self.closed})")
+
+
+class BoundaryList(list):
+    """The list of :class:`Boundary` returned by :func:`trace_boundaries`, with its context.
+
+    Attributes
+    ----------
+    scan : hill.chart.StabilityChart
+        The coarse scan that seeded the tracing.
+    x_name, y_name : str
+    x_range, y_range : tuple of float
+    evaluations : int
+        Floquet evaluations in total (scan plus tracing).
+    timings : dict
+        ``scan``, ``trace`` and ``wall`` seconds, ``workers``.
+    settings : dict
+        The tracing settings.
+    """
+
+    def __init__(self, boundaries, scan, x_range, y_range, evaluations, timings, settings):
+        super().__init__(boundaries)
+        self.scan = scan
+        self.x_name, self.y_name = scan.x_name, scan.y_name
+        self.x_range, self.y_range = tuple(x_range), tuple(y_range)
+        self.evaluations = int(evaluations)
+        self.timings = dict(timings)
+        self.settings = dict(settings)
+
+    def stable_mask(self, x, y) -> np.ndarray:
+        """Verdict on a grid implied by the scan and the traced curves.
+
+        See :func:`crossings_parity_mask`.
+
+        Parameters
+        ----------
+        x : array_like, shape (nx,)
+        y : array_like, shape (ny,)
+
+        Returns
+        -------
+        ndarray of bool, shape (ny, nx)
+        """
+        return crossings_parity_mask(self, self.scan, x, y)
+
+
+# ------------------------------------------------------------- evaluation
+class _Indicator:
+    """The corrector scalar ``g`` with a per-point memo and bookkeeping."""
+
+    def __init__(self, factory, x0, y0, sx, sy, method, tol, options):
+        self.factory, self.method, self.tol, self.options = factory, method, tol, options
+        self.origin = np.array([x0, y0], float)
+        self.scale = np.array([sx, sy], float)
+        self.memo: dict[tuple[float, float], tuple[float, int, float, bool, float]] = {}
+        self.evaluations = 0
+        self.unconverged = 0
+
+    def real(self, z) -> tuple[float, float]:
+        p = self.origin + self.scale * np.asarray(z, float)
+        return float(p[0]), float(p[1])
+
+    def __call__(self, z) -> float:
+        return self.full(z)[0]
+
+    def full(self, z):
+        """``(g, crossing code, theta, failed, growth / omega)`` at the unit-square point ``z``."""
+        key = (float(z[0]), float(z[1]))
+        hit = self.memo.get(key)
+        if hit is not None:
+            return hit
+        x, y = self.real(key)
+        record, reason, result = evaluate_point(self.factory, x, y, self.method, self.tol, self.options)
+        self.evaluations += 1
+        growth, _, code, theta, _, _, _, failed = record
+        if result is None:
+            value = (math.nan, FAILED, math.nan, True, math.nan)
+        else:
+            if failed:
+                self.unconverged += 1
+                code = CROSSINGS.index(result.crossing)
+            value = (growth - STABILITY_TOL * result.omega, code, abs(theta), failed,
+                     growth / result.omega)
+        self.memo[key] = value
+        return value
+
+
+def _with(z, axis: int, value: float) -> tuple[float, float]:
+    out = [float(z[0]), float(z[1])]
+    out[axis] = float(value)
+    return out[0], out[1]
+
+
+def _root(fun, a: float, b: float, fa: float, fb: float, xtol: float, one_sided: bool) -> float:
+    """Safeguarded secant root of ``fun`` in the bracket [a, b] (``fa``, ``fb`` of opposite signs).
+
+    The model is a straight line through the two evaluated points nearest
+    the root; when ``one_sided`` (a conservative system: the indicator is
+    flat on the stable side and grows like a square root on the other) it is
+    a straight line in ``g**2`` through the two nearest unstable-side
+    points, which is exact to first order for a square-root profile.  A
+    model step outside the bracket, or a bracket that fails to halve in two
+    steps, is replaced by bisection; a step that lands within ``xtol`` of an
+    end is pushed to ``2 xtol`` inside, so that the bracket collapses from
+    the far side too.  Returns the midpoint of the final bracket, which is
+    shorter than ``2 xtol``.
+    """
+    if fa > 0:
+        a, b, fa, fb = b, a, fb, fa  # a: stable end (g <= 0), b: unstable end (g > 0)
+    unstable = [(b, fb)]
+    history = [abs(b - a)] * 3
+    for _ in range(MAX_ROOT_ITERATIONS):
+        if abs(b - a) <= 2 * xtol:
+            break
+        cand = None
+        if one_sided and len(unstable) >= 2:
+            (s1, f1), (s2, f2) = sorted(unstable, key=lambda u: abs(u[0] - a))[:2]
+            d = f1 * f1 - f2 * f2
+            if d != 0:
+                root = s1 - f1 * f1 * (s1 - s2) / d
+                # aim a little to the unstable side, so that the next model
+                # has a closer unstable point; the stable end is closed by
+                # the 2 xtol margin below
+                cand = root + ONE_SIDED_BIAS * (s1 - root)
+                if abs(s1 - root) < 4 * xtol:  # close the bracket from the stable side
+                    cand = s1 - math.copysign(2 * xtol, s1 - a)
+        elif not one_sided and fb != fa:
+            cand = a - fa * (b - a) / (fb - fa)
+        lo, hi = min(a, b), max(a, b)
+        stalled = abs(b - a) > 0.5 * history[-3] and not (one_sided and len(unstable) >= 2)
+        if cand is None or not (lo < cand < hi) or stalled:
+            cand = 0.5 * (a + b)
+        if hi - lo > 4 * xtol:
+            cand = min(max(cand, lo + 2 * xtol), hi - 2 * xtol)
+        else:
+            cand = 0.5 * (a + b)
+        fc = fun(cand)
+        if not math.isfinite(fc):
+            raise FloatingPointError("indicator is not finite inside the bracket")
+        if fc > 0:
+            b, fb = cand, fc
+            unstable.append((cand, fc))
+        else:
+            a, fa = cand, fc
+        history.append(abs(b - a))
+    return 0.5 * (a + b)
+
+
+#: A stable-side growth rate below this fraction of ``STABILITY_TOL * omega``
+#: marks a conservative (one-sided) crossing.
+FLAT_FRACTION = 0.01
+
+
+def _solve_line(g: _Indicator, z, axis: int, a: float, b: float, xtol: float):
+    """Root of g along ``axis`` through ``z`` in the bracket [a, b]; with crossing info."""
+    fun = lambda s: g(_with(z, axis, s))  # noqa: E731
+    fa, fb = fun(a), fun(b)
+    stable_growth = g.full(_with(z, axis, a if fa <= 0 else b))[4]
+    one_sided = abs(stable_growth) < FLAT_FRACTION * STABILITY_TOL
+    root = _root(fun, a, b, fa, fb, xtol, one_sided)
+    point = _with(z, axis, root)
+    # crossing type from the unstable-side evaluation nearest to the root
+    best, best_d = None, math.inf
+    for key, (val, code, theta, _, _) in g.memo.items():
+        if val > 0 and code != FAILED and key[1 - axis] == point[1 - axis] and abs(key[axis] - root) < best_d:
+            best, best_d = (code, theta), abs(key[axis] - root)
+    code, theta = best if best is not None else (FAILED, math.nan)
+    return np.array(point), code, theta
+
+
+def _correct(g: _Indicator, q, axis: int, normal, h: float, xtol: float):
+    """Corrector: bracket and solve along ``axis`` from the predicted point ``q``."""
+    gq = g(q)
+    if not math.isfinite(gq):
+        return None
+    up = 1.0 if normal[axis] >= 0 else -1.0  # direction of increasing g along axis
+    direction = -up if gq > 0 else up
+    w = max(BRACKET_FRACTION * h, 4 * xtol)
+    for _ in range(MAX_EXPAND + 1):
+        c = min(1.0, max(0.0, q[axis] + direction * w))
+        if c == q[axis]:
+            return None
+        gc = g(_with(q, axis, c))
+        if math.isfinite(gc) and (gc > 0) != (gq > 0):
+            lo, hi = sorted((q[axis], c))
+            return _solve_line(g, q, axis, lo, hi, xtol)
+        if c in (0.0, 1.0):
+            return None
+        w *= 2.0
+    return None
+
+
+def _inside(z, slack: float = 1e-12) -> bool:
+    return bool(np.all(z >= -slack) and np.all(z <= 1 + slack))
+
+
+def _exit_point(p, q):
+    """Where the segment p -> q leaves the unit square, and the edge's fixed axis."""
+    d = q - p
+    t_best, axis = 1.0, 0
+    for k in (0, 1):
+        if d[k] > 0 and q[k] > 1:
+            t = (1 - p[k]) / d[k]
+        elif d[k] < 0 and q[k] < 0:
+            t = -p[k] / d[k]
+        else:
+            continue
+        if t < t_best:
+            t_best, axis = t, k
+    e = p + t_best * d
+    e[axis] = round(e[axis])
+    return np.clip(e, 0.0, 1.0), axis
+
+
+def _perp(v) -> np.ndarray:
+    return np.array([-v[1], v[0]])
+
+
+def _branch(g: _Indicator, p0, n0, direction: int, h0: float, xtol: float):
+    """Follow the curve from the seed ``p0`` (unstable-side normal ``n0``) one way."""
+    pts, axes, codes, thetas = [], [], [], []
+    p, normal = np.array(p0, float), np.array(n0, float)
+    tangent = direction * _perp(normal)
+    h, arc = h0, 0.0
+    while len(pts) < MAX_POINTS:
+        if h < MIN_STEP:
+            return pts, axes, codes, thetas, "lost"
+        q = p + h * tangent
+        if not _inside(q):
+            e, fixed_axis = _exit_point(p, q)
+            free = 1 - fixed_axis
+            if np.linalg.norm(e - p) < 10 * xtol:
+                return pts, axes, codes, thetas, "edge"
+            sol = _correct(g, e, free, normal, max(h, np.linalg.norm(e - p)), xtol)
+            if sol is not None and np.linalg.norm(sol[0] - p) > 10 * xtol:
+                pts.append(sol[0]); axes.append(free); codes.append(sol[1]); thetas.append(sol[2])
+                return pts, axes, codes, thetas, "edge"
+            h *= 0.5
+            continue
+        axis = 0 if abs(tangent[0]) <= abs(tangent[1]) else 1
+        sol = _correct(g, q, axis, normal, h, xtol)
+        if sol is None:
+            h *= 0.5
+            continue
+        new, code, theta = sol
+        chord = new - p
+        length = float(np.linalg.norm(chord))
+        first = not pts
+        # the first tangent (normal to the seed edge) is only a guess: a root
+        # anywhere on the corrector line is accepted, as long as it is near
+        if length < 0.3 * h or length > (FIRST_STEP_REACH if first else 2.5) * h:
+            h *= 0.5
+            continue
+        turn = math.acos(max(-1.0, min(1.0, float(np.dot(chord, tangent)) / length)))
+        if not first and turn > MAX_TURN and h > CORNER_STEP:
+            h *= 0.5
+            continue
+        pts.append(new); axes.append(axis); codes.append(code); thetas.append(theta)
+        arc += length
+        correction = float(np.linalg.norm(new - q))
+        tangent = chord / length
+        n_new = _perp(tangent)
+        normal = n_new if np.dot(n_new, normal) >= 0 else -n_new
+        p = new
+        if correction < EASY_CORRECTION * h:
+            h = min(MAX_STEP, GROW * h)
+        elif correction > HARD_CORRECTION * h:
+            h = max(MIN_STEP, SHRINK * h)
+        if arc > CLOSE_MIN_ARC * h0 and len(pts) >= 4 and np.linalg.norm(new - p0) < CLOSE_DISTANCE * max(h, h0):
+            return pts, axes, codes, thetas, "closed"
+    return pts, axes, codes, thetas, "lost"
+
+
+def _trace_seed(factory, seed, frame, method, tol, options, h0, xtol):
+    """Worker task: trace the curve through one seed edge, both ways."""
+    g = _Indicator(factory, *frame, method, tol, options)
+    za, zb, axis, (ga, ra), (gb, rb) = seed
+    za, zb = (float(za[0]), float(za[1])), (float(zb[0]), float(zb[1]))
+    g.memo[za] = (ga, FAILED, math.nan, False, ra)
+    g.memo[zb] = (gb, FAILED, math.nan, False, rb)
+    p0, code0, theta0 = _solve_line(g, za, axis, za[axis], zb[axis], xtol)
+    normal = np.zeros(2)
+    normal[axis] = 1.0 if gb > ga else -1.0
+    fwd = _branch(g, p0, normal, +1, h0, xtol)
+    if fwd[4] == "closed":
+        bwd = ([], [], [], [], "closed")
+    else:
+        bwd = _branch(g, p0, normal, -1, h0, xtol)
+    pts = bwd[0][::-1] + [p0] + fwd[0]
+    axes = bwd[1][::-1] + [axis] + fwd[1]
+    codes = bwd[2][::-1] + [code0] + fwd[2]
+    thetas = bwd[3][::-1] + [theta0] + fwd[3]
+    closed = fwd[4] == "closed"
+    if closed:
+        pts.append(p0); axes.append(axis); codes.append(code0); thetas.append(theta0)
+    return {
+        "z": np.array(pts), "axes": np.array(axes, np.int8), "codes": np.array(codes, np.int8),
+        "thetas": np.array(thetas, float), "closed": closed,
+        "ends": ("closed", "closed") if closed else (bwd[4], fwd[4]),
+        "evaluations": g.evaluations, "unconverged": g.unconverged,
+    }
+
+
+# --------------------------------------------------------------- geometry
+def _segments_intersect(p1, p2, q1, q2) -> np.ndarray:
+    """Vectorised proper intersection of segments p1-p2 (m,2) with q1-q2 (k,2): (m,k) bool."""
+    def cross(o, a, b):
+        return (a[..., 0] - o[..., 0]) * (b[..., 1] - o[..., 1]) - (a[..., 1] - o[..., 1]) * (b[..., 0] - o[..., 0])
+    P1, P2 = p1[:, None, :], p2[:, None, :]
+    Q1, Q2 = q1[None, :, :], q2[None, :, :]
+    d1 = cross(Q1, Q2, P1)
+    d2 = cross(Q1, Q2, P2)
+    d3 = cross(P1, P2, Q1)
+    d4 = cross(P1, P2, Q2)
+    return ((d1 > 0) != (d2 > 0)) & ((d3 > 0) != (d4 > 0))
+
+
+def _crossing_count(a, b, polylines) -> np.ndarray:
+    """Number of crossings of each segment a[i]-b[i] with the polylines."""
+    count = np.zeros(len(a), int)
+    for line in polylines:
+        if len(line) < 2:
+            continue
+        for start in range(0, len(a), 2000):
+            sl = slice(start, start + 2000)
+            count[sl] += _segments_intersect(a[sl], b[sl], line[:-1], line[1:]).sum(axis=1)
+    return count
+
+
+def _distance_to_polyline(points, line) -> np.ndarray:
+    if len(line) == 1:
+        return np.linalg.norm(points - line[0], axis=1)
+    a, b = line[:-1], line[1:]
+    ab = b - a
+    denom = np.maximum((ab**2).sum(axis=1), 1e-300)
+    t = np.clip(((points[:, None, :] - a[None]) * ab[None]).sum(axis=2) / denom[None], 0, 1)
+    proj = a[None] + t[..., None] * ab[None]
+    return np.linalg.norm(points[:, None, :] - proj, axis=2).min(axis=1)
+
+
+#: Curves ending on the domain edge are extended this far beyond it (unit
+#: square), so that grid points on the edge itself are counted correctly.
+EDGE_EXTENSION = 1e-6
+
+
+def _extend_ends(line):
+    if len(line) < 2:
+        return line
+    line = line.copy()
+    for end, prev in ((0, 1), (-1, -2)):
+        if np.any(np.abs(line[end] - 0.5) >= 0.5 - 1e-12):
+            d = line[end] - line[prev]
+            n = np.linalg.norm(d)
+            if n > 0:
+                line[end] = line[end] + EDGE_EXTENSION * d / n
+    return line
+
+
+def crossings_parity_mask(boundaries, scan, x, y) -> np.ndarray:
+    """Stable mask on a grid from a coarse scan and traced curves.
+
+    Each grid point takes the verdict of its nearest good scan point,
+    flipped once for every traced curve the straight segment between them
+    crosses.  Exact when the traced set is complete; a zone that no scan
+    edge brackets (narrower than the scan spacing everywhere) is missed.
+
+    Parameters
+    ----------
+    boundaries : sequence of Boundary
+    scan : hill.chart.StabilityChart
+    x : array_like, shape (nx,)
+    y : array_like, shape (ny,)
+
+    Returns
+    -------
+    ndarray of bool, shape (ny, nx)
+    """
+    x = np.asarray(x, float)
+    y = np.asarray(y, float)
+    x0, x1 = scan.x[0], scan.x[-1]
+    y0, y1 = scan.y[0], scan.y[-1]
+    sx, sy = (x1 - x0) or 1.0, (y1 - y0) or 1.0
+    X, Y = np.meshgrid((x - x0) / sx, (y - y0) / sy)
+    targets = np.column_stack([X.ravel(), Y.ravel()])
+    SX, SY = np.meshgrid((scan.x - x0) / sx, (scan.y - y0) / sy)
+    good = ~np.isnan(scan.growth.ravel())
+    anchors = np.column_stack([SX.ravel(), SY.ravel()])[good]
+    verdict = scan.stable.ravel()[good]
+    # nearest anchor on the scaled grid (regular spacing: round the index)
+    nx, ny = scan.x.size, scan.y.size
+    ix = np.clip(np.rint(targets[:, 0] * (nx - 1)), 0, nx - 1).astype(int) if nx > 1 else np.zeros(len(targets), int)
+    iy = np.clip(np.rint(targets[:, 1] * (ny - 1)), 0, ny - 1).astype(int) if ny > 1 else np.zeros(len(targets), int)
+    flat = iy * nx + ix
+    index_of = -np.ones(nx * ny, int)
+    index_of[np.flatnonzero(good)] = np.arange(good.sum())
+    nearest = index_of[flat]
+    missing = nearest < 0
+    if missing.any():
+        d = np.linalg.norm(targets[missing, None, :] - anchors[None], axis=2)
+        nearest[missing] = d.argmin(axis=1)
+    lines = [_extend_ends(np.column_stack([(b.points[:, 0] - x0) / sx, (b.points[:, 1] - y0) / sy]))
+             for b in boundaries]
+    flips = _crossing_count(anchors[nearest], targets, lines) % 2 == 1
+    stable = verdict[nearest] ^ flips
+    return stable.reshape(y.size, x.size)
+
+
+# ------------------------------------------------------------------ driver
+def _seeds(scan) -> list:
+    """Scan edges whose ends have different verdicts, in the unit square."""
+    nx, ny = scan.x.size, scan.y.size
+    zx = (scan.x - scan.x[0]) / (scan.x[-1] - scan.x[0])
+    zy = (scan.y - scan.y[0]) / (scan.y[-1] - scan.y[0])
+    good = ~scan.failed  # a failed point's verdict is "not stable", not a measurement
+    seeds = []
+    for iy in range(ny):
+        for ix in range(nx):
+            for diy, dix, axis in ((0, 1, 0), (1, 0, 1)):
+                jy, jx = iy + diy, ix + dix
+                if jy >= ny or jx >= nx or not (good[iy, ix] and good[jy, jx]):
+                    continue
+                if scan.stable[iy, ix] != scan.stable[jy, jx]:
+                    seeds.append(((zx[ix], zy[iy]), (zx[jx], zy[jy]), axis, (iy, ix), (jy, jx)))
+    return seeds
+
+
+def _scan_value(scan, idx, factory, x, y):
+    """Indicator value and growth / omega at a scan point (the system is built to read omega)."""
+    growth = scan.growth[idx]
+    omega = factory(x, y).omega
+    value = growth - STABILITY_TOL * omega
+    # the chart's verdict defines the sign; keep it even at rounding level
+    if scan.stable[idx] and value > 0:
+        value = -abs(value) - 1e-300
+    if not scan.stable[idx] and value <= 0:
+        value = abs(value) + 1e-300
+    return float(value), float(growth / omega)
+
+
+def _covered(seed, lines) -> bool:
+    a = np.array([seed[0]], float)
+    b = np.array([seed[1]], float)
+    return bool(_crossing_count(a, b, lines)[0] % 2 == 1)
+
+
+def _duplicate(line, others) -> bool:
+    for other in others:
+        if len(other) < 2:
+            continue
+        short, long_ = (line, other) if len(line) <= len(other) else (other, line)
+        if short is not line:
+            continue
+        near = _distance_to_polyline(short, long_) < DUPLICATE_DISTANCE
+        if near.mean() >= DUPLICATE_FRACTION:
+            return True
+    return False
+
+
+def trace_boundaries(
+    factory,
+    x_range: tuple[float, float],
+    y_range: tuple[float, float],
+    *,
+    names: tuple[str, str] = ("x", "y"),
+    scan: tuple[int, int] = DEFAULT_SCAN,
+    method: str = "hill",
+    tol: float = 1e-8,
+    options: Mapping[str, Any] | None = None,
+    xtol: float = DEFAULT_XTOL,
+    step: float | None = None,
+    executor=None,
+    progress: bool = True,
+    labeler: Callable | None = None,
+) -> BoundaryList:
+    """Trace the stability boundaries of ``factory`` over a rectangle.
+
+    Parameters
+    ----------
+    factory : callable
+        ``factory(x, y) -> hill.PeriodicSystem``; picklable for a process
+        pool.  If it has a ``label(boundary)`` method (as
+        :class:`hill.chart.DrivelineFactory` does) it names each curve.
+    x_range, y_range : (float, float)
+        ``(lo, hi)`` of each parameter.
+    names : (str, str)
+        Axis names recorded in the scan (e.g. ``("f0", "offset_deg")``);
+        default taken from the factory's ``x`` and ``y`` attributes if any.
+    scan : (int, int)
+        Coarse scan points ``(nx, ny)`` (at least 2 each).  A zone narrower
+        than the scan spacing along *both* axes everywhere is missed.
+    method : {"hill", "monodromy"}
+    tol : float
+        Accuracy requested of each Floquet analysis.  Points that miss it are
+        still used (their growth rate is the best available) and counted in
+        ``Boundary.info["unconverged"]``.
+    options : mapping, optional
+        Further analyzer keyword arguments.
+    xtol : float
+        Corrector tolerance, as a fraction of the corrected axis's range.
+    step : float, optional
+        Initial continuation step (unit-square units); default half the
+        smaller scan spacing.
+    executor : concurrent.futures.Executor, optional
+        Runs the scan and the tracing of several seeds at once; default: a
+        process pool over all cores (:class:`hill.sweep.SerialExecutor` for
+        one process).
+    progress : bool
+        Progress line for the scan.
+    labeler : callable, optional
+        ``labeler(boundary) -> str``; overrides the factory's ``label``.
+
+    Returns
+    -------
+    BoundaryList
+        A list of :class:`Boundary`, with ``scan``, ``evaluations``,
+        ``timings`` and ``stable_mask(x, y)``.
+
+    Raises
+    ------
+    ValueError
+        On an empty range, a scan smaller than 2 x 2 or an unknown method.
+    """
+    from .chart import stability_chart
+
+    check_method(method)
+    (x0, x1), (y0, y1) = (map(float, x_range)), (map(float, y_range))
+    if not (x1 > x0 and y1 > y0):
+        raise ValueError(f"ranges must be increasing (lo, hi) pairs, got {x_range!r}, {y_range!r}")
+    nx, ny = (int(n) for n in scan)
+    if nx < 2 or ny < 2:
+        raise ValueError(f"scan must be at least (2, 2), got {scan!r}")
+    options = dict(options or {})
+    if names == ("x", "y"):
+        names = (getattr(factory, "x", "x"), getattr(factory, "y", "y"))
+        names = tuple(n if isinstance(n, str) else d for n, d in zip(names, ("x", "y")))
+    h0 = float(step) if step is not None else 0.5 * min(1.0 / (nx - 1), 1.0 / (ny - 1))
+
+    t_start = time.perf_counter()
+    own = executor is None
+    workers = default_workers() if own else (getattr(executor, "_max_workers", None) or default_workers())
+    if own:
+        executor = SerialExecutor() if workers == 1 else ProcessPoolExecutor(max_workers=workers)
+    try:
+        chart = stability_chart(factory, (names[0], np.linspace(x0, x1, nx)),
+                                (names[1], np.linspace(y0, y1, ny)), method=method,
+                                executor=executor, progress=progress, tol=tol, options=options)
+        t_scan = time.perf_counter() - t_start
+        frame = (x0, y0, x1 - x0, y1 - y0)
+        seeds = []
+        for za, zb, axis, ia, ib in _seeds(chart):
+            xa, ya = chart.x[ia[1]], chart.y[ia[0]]
+            xb, yb = chart.x[ib[1]], chart.y[ib[0]]
+            ga = _scan_value(chart, ia, factory, xa, ya)
+            gb = _scan_value(chart, ib, factory, xb, yb)
+            seeds.append((za, zb, axis, ga, gb))
+        traced: list[dict] = []
+        lines: list[np.ndarray] = []
+        evaluations = chart.evaluations
+        spacing = 2.0 / max(nx - 1, ny - 1)
+        remaining = list(seeds)
+        parallel = 1 if isinstance(executor, SerialExecutor) else max(1, workers)
+        while remaining:
+            remaining = [s for s in remaining if not _covered(s, lines)]
+            if not remaining:
+                break
+            batch = []
+            for s in remaining:
+                mid = 0.5 * (np.array(s[0]) + np.array(s[1]))
+                if all(np.linalg.norm(mid - 0.5 * (np.array(b[0]) + np.array(b[1]))) > spacing for b in batch):
+                    batch.append(s)
+                if len(batch) == parallel:
+                    break
+            futures = [executor.submit(_trace_seed, factory, s, frame, method, tol, options, h0, xtol)
+                       for s in batch]
+            for s, fut in zip(batch, futures):
+                out = fut.result()
+                evaluations += out["evaluations"]
+                remaining.remove(s)
+                if _duplicate(out["z"], lines):
+                    continue
+                traced.append(out)
+                lines.append(out["z"])
+    finally:
+        if own:
+            executor.shutdown(wait=True, cancel_futures=True)
+    t_trace = time.perf_counter() - t_start - t_scan
+
+    scale = np.array([x1 - x0, y1 - y0])
+    origin = np.array([x0, y0])
+    boundaries = []
+    label_fn = labeler or getattr(factory, "label", None)
+    for out in traced:
+        codes = out["codes"]
+        valid = codes[codes >= 0]
+        main = int(np.bincount(valid, minlength=len(CROSSINGS)).argmax()) if valid.size else 0
+        sel = out["thetas"][(codes == main) & np.isfinite(out["thetas"])]
+        b = Boundary(
+            points=origin + scale * out["z"], crossing=CROSSINGS[main],
+            theta=float(np.median(sel)) if sel.size else math.nan,
+            closed=out["closed"], ends=out["ends"], corrected=out["axes"],
+            crossings=codes, thetas=out["thetas"],
+            info={"evaluations": out["evaluations"], "unconverged": out["unconverged"]},
+        )
+        if label_fn is not None:
+            try:
+                b = b.with_label(label_fn(b))
+            except Exception as exc:  # a labelling problem must not lose the curves
+                warnings.warn(f"could not label a boundary: {exc}", RuntimeWarning, stacklevel=2)
+        boundaries.append(b)
+    timings = {"scan": t_scan, "trace": t_trace, "wall": time.perf_counter() - t_start, "workers": workers}
+    settings = {"scan": (nx, ny), "method": method, "tol": tol, "xtol": xtol, "step": h0, **options}
+    return BoundaryList(boundaries, chart, (x0, x1), (y0, y1), evaluations, timings, settings)

@@ -1,0 +1,179 @@
+"""Boundary tracing against exact transition curves and an independent method."""
+
+import math
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+from scipy.special import mathieu_a, mathieu_b
+
+import floquet_ref
+import hill
+from hill.chart import MathieuFactory, stability_chart
+from hill.sweep import SerialExecutor
+from hill.trace import Boundary, _root, trace_boundaries
+
+#: Required accuracy of traced points, in the corrected parameter.
+POINT_ACCURACY = 1e-6
+
+#: Mathieu domain (q, a): curves a0, b1, a1, b2, a2 cross it edge to edge.
+Q_RANGE = (0.6, 3.0)
+A_RANGE = (-1.5, 7.0)
+
+#: Expected curves in that domain with the multiplier at each.
+EXPECTED = {"a0": "+1", "b1": "-1", "a1": "-1", "b2": "+1", "a2": "+1"}
+
+
+def _curves(q):
+    out = {f"a{m}": mathieu_a(m, q) for m in range(4)}
+    out.update({f"b{m}": mathieu_b(m, q) for m in range(1, 4)})
+    return out
+
+
+def _errors(boundary):
+    """Name of the exact curve a boundary follows, and each point's error in its corrected parameter."""
+    q, a = boundary.points.T
+    name = min(_curves(q), key=lambda k: np.abs(a - _curves(q)[k]).max())
+    exact = {"a": mathieu_a, "b": mathieu_b}[name[0]]
+    m = int(name[1:])
+    dq = 1e-5
+    slope = (exact(m, q + dq) - exact(m, q - dq)) / (2 * dq)
+    da = a - exact(m, q)
+    # an a-correction errs in a; a q-correction errs in q, i.e. da / slope
+    err = np.where(boundary.corrected == 1, np.abs(da), np.abs(da / slope))
+    return name, err
+
+
+@pytest.fixture(scope="module")
+def mathieu_boundaries():
+    return trace_boundaries(MathieuFactory(), Q_RANGE, A_RANGE, names=("q", "a"), scan=(7, 15),
+                            progress=False)
+
+
+def test_mathieu_curves_exact(mathieu_boundaries):
+    found = {}
+    for b in mathieu_boundaries:
+        assert isinstance(b, Boundary)
+        if len(b.points) < 2:
+            continue
+        name, err = _errors(b)
+        assert err.max() < POINT_ACCURACY, (name, err.max())
+        found[name] = b
+    assert set(found) == set(EXPECTED)
+    for name, b in found.items():
+        assert b.crossing == EXPECTED[name], name
+        assert b.theta == pytest.approx(0.0 if EXPECTED[name] == "+1" else math.pi, abs=1e-6)
+        assert b.ends == ("edge", "edge") and not b.closed
+        # each curve spans the domain: it ends on two different edges or far apart
+        assert np.linalg.norm((b.points[-1] - b.points[0]) / [2.4, 8.5]) > 0.2
+
+
+def test_mathieu_tracing_is_cheap(mathieu_boundaries):
+    # the scan alone on a grid fine enough for 1e-6 would need ~1e12 points;
+    # the tracing needs a few thousand evaluations
+    bs = mathieu_boundaries
+    assert bs.scan.evaluations < bs.evaluations < 3000
+    assert bs.scan.shape == (15, 7)
+
+
+def test_parity_mask_matches_chart(mathieu_boundaries):
+    q = np.linspace(*Q_RANGE, 31)
+    a = np.linspace(*A_RANGE, 23)
+    chart = stability_chart(MathieuFactory(), ("q", q), ("a", a), progress=False)
+    traced = mathieu_boundaries.stable_mask(q, a)
+    assert (traced != chart.stable).mean() < 0.005
+
+
+# ------------------------------------------------------ damped 2-DOF system
+@dataclass(frozen=True)
+class CoupledDampedMathieu:
+    """Two damped Mathieu oscillators, coupled by a 30 degree rotation of coordinates.
+
+    In modal coordinates ``p'' + 2 zeta p' + diag(a - 2q cos 2t, 5.5 - 0.6 q cos 2t) p = 0``;
+    the physical coordinates ``x = R p`` see full matrices.
+    """
+
+    zeta: float = 0.05
+
+    def __call__(self, q, a):
+        c, s = math.cos(math.pi / 6), math.sin(math.pi / 6)
+        R = np.array([[c, -s], [s, c]])
+        K0 = R @ np.diag([a, 5.5]) @ R.T
+        Kc = R @ np.diag([-2 * q, -0.6 * q]) @ R.T
+        return hill.PeriodicSystem.from_fourier(
+            2.0, M=np.eye(2), C=2 * self.zeta * np.eye(2), K={0: K0, 1: (Kc, np.zeros((2, 2)))})
+
+
+def _reference_growth(system):
+    return floquet_ref.analyze(system, tol=1e-9).growth_rate
+
+
+def test_damped_two_dof_transversal_and_accurate():
+    f = CoupledDampedMathieu()
+    bs = trace_boundaries(f, (0.3, 2.0), (-0.5, 3.0), names=("q", "a"), scan=(6, 8),
+                          executor=SerialExecutor(), progress=False)
+    curves = [b for b in bs if len(b.points) >= 3]
+    assert len(curves) >= 3
+    step = POINT_ACCURACY
+    for b in curves:
+        for point, axis in list(zip(b.points, b.corrected))[:: max(1, len(b.points) // 4)]:
+            e = np.zeros(2)
+            e[axis] = step * (1.7 if axis == 0 else 3.5)  # 1e-6 of each axis's range
+            g0 = _reference_growth(f(*point))
+            lo = _reference_growth(f(*(point - e)))
+            hi = _reference_growth(f(*(point + e)))
+            # an independent method brackets the root within the claimed accuracy
+            assert lo * hi < 0, (point, lo, hi)
+            assert abs(g0) <= max(abs(lo), abs(hi))
+            # transversal: a real slope, not a one-sided square root
+            assert abs(hi - lo) / (2 * np.linalg.norm(e)) > 1e-3
+    # damping shifts the undamped curve b1 up and a1 down, so the damped
+    # tongue is narrower than the Ince-Strutt one at every traced q
+    for b in curves:
+        q, a = b.points.T
+        assert not np.any(np.abs(a - mathieu_b(1, q)) < 1e-4)
+
+
+# --------------------------------------------------------- root finder
+@pytest.mark.parametrize("one_sided", [False, True])
+def test_root_finder_square_root_and_linear(one_sided):
+    r = 0.3141592653589793
+    calls = []
+
+    def fun(s):
+        calls.append(s)
+        if one_sided:
+            return math.sqrt(max(s - r, 0.0)) * 2 - 2e-9
+        return 0.7 * (s - r) + 0.2 * (s - r) ** 2
+
+    root = _root(fun, 0.0, 1.0, fun(0.0), fun(1.0), 1e-9, one_sided)
+    assert abs(root - r) < 2e-9
+    assert len(calls) < 30
+
+
+@dataclass(frozen=True)
+class WarnsNearB1:
+    """Mathieu, but building the system warns (as a solver would) within 0.05 of b1."""
+
+    def __call__(self, q, a):
+        if abs(a - mathieu_b(1, q)) < 0.05:
+            warnings.warn("pretend the analysis missed its tolerance", hill.ConvergenceWarning)
+        return MathieuFactory()(q, a)
+
+
+def test_convergence_warning_is_recorded_not_raised():
+    # pytest turns ConvergenceWarning into an error; the tracer must catch it
+    # where it probes the boundary and count the point
+    bs = trace_boundaries(WarnsNearB1(), (0.5, 1.5), (-1.0, 1.0), names=("q", "a"), scan=(5, 9),
+                          executor=SerialExecutor(), progress=False)
+    b1 = [b for b in bs if b.crossing == "-1"]
+    assert b1 and b1[0].info["unconverged"] > 0
+    assert np.abs(b1[0].y - mathieu_b(1, b1[0].x)).max() < POINT_ACCURACY * 10
+
+
+def test_bad_ranges():
+    with pytest.raises(ValueError):
+        trace_boundaries(MathieuFactory(), (1.0, 0.0), (0.0, 1.0))
+    with pytest.raises(ValueError):
+        trace_boundaries(MathieuFactory(), (0.0, 1.0), (0.0, 1.0), scan=(1, 5))
