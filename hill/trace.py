@@ -473,6 +473,45 @@ def _branch(g: _Indicator, p0, n0, direction: int, h0: float, xtol: float):
     return pts, axes, codes, thetas, "lost"
 
 
+#: Offset (unit square) of the extra evaluation that estimates the gradient
+#: across the seed edge.
+GRADIENT_STEP = 1e-3
+
+
+def _seed_normal(g: _Indicator, p0, axis: int, sign: float, xtol: float) -> np.ndarray:
+    """Unit normal (towards g > 0) of the curve at a seed.
+
+    Along the seed edge the slope comes from the root finder's closest
+    evaluations on either side; across it from one more evaluation at
+    ``GRADIENT_STEP``.  For a one-sided (conservative) crossing, whose
+    indicator has no useful slope, the edge direction itself is returned.
+    """
+    normal = np.zeros(2)
+    normal[axis] = sign
+    line = [(k[axis], v[0], v[4]) for k, v in g.memo.items() if k[1 - axis] == p0[1 - axis]]
+    below = [t for t in line if t[1] <= 0]
+    above = [t for t in line if t[1] > 0]
+    if not below or not above:
+        return normal
+    sb = min(below, key=lambda t: abs(t[0] - p0[axis]))
+    sa = min(above, key=lambda t: abs(t[0] - p0[axis]))
+    if abs(sb[2]) < FLAT_FRACTION * STABILITY_TOL or sa[0] == sb[0]:
+        return normal
+    d_axis = (sa[1] - sb[1]) / (sa[0] - sb[0])
+    other = 1 - axis
+    step = GRADIENT_STEP if p0[other] + GRADIENT_STEP <= 1 else -GRADIENT_STEP
+    probe = p0.copy()
+    probe[other] += step
+    g1 = g(probe)
+    if not math.isfinite(g1):
+        return normal
+    grad = np.zeros(2)
+    grad[axis] = d_axis
+    grad[other] = g1 / step  # g(p0) = 0 to xtol
+    norm = np.linalg.norm(grad)
+    return grad / norm if norm > 0 else normal
+
+
 def _trace_seed(factory, seed, frame, method, tol, options, h0, xtol):
     """Worker task: trace the curve through one seed edge, both ways."""
     g = _Indicator(factory, *frame, method, tol, options)
@@ -481,8 +520,7 @@ def _trace_seed(factory, seed, frame, method, tol, options, h0, xtol):
     g.memo[za] = (ga, FAILED, math.nan, False, ra)
     g.memo[zb] = (gb, FAILED, math.nan, False, rb)
     p0, code0, theta0 = _solve_line(g, za, axis, za[axis], zb[axis], xtol)
-    normal = np.zeros(2)
-    normal[axis] = 1.0 if gb > ga else -1.0
+    normal = _seed_normal(g, p0, axis, 1.0 if gb > ga else -1.0, xtol)
     fwd = _branch(g, p0, normal, +1, h0, xtol)
     if fwd[4] == "closed":
         bwd = ([], [], [], [], "closed")
