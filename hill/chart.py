@@ -39,6 +39,10 @@ __all__ = [
     "CROSSINGS",
 ]
 
+#: A traced boundary is named after a predicted resonance (or the whirl
+#: speed) when its root lies within this fraction of ``max(f0, 1)`` of it.
+LABEL_TOLERANCE = 0.04
+
 #: Format tag written into saved charts.
 CHART_FORMAT = "hill.StabilityChart/1"
 
@@ -430,6 +434,47 @@ class DrivelineFactory:
         """The periodic system (Eq. 18b) at ``(x, y)``."""
         d, f0 = self.model(x, y)
         return d.system(f0)
+
+    def label(self, boundary) -> str:
+        """Name the zone a traced boundary belongs to, from :func:`hill.resonance.predict`.
+
+        Only when ``f0`` is an axis.  The curve's *root* is its point of
+        smallest other parameter (tongues open from zero misalignment or
+        torque); the label is ``"whirl"`` if the root lies within
+        :data:`LABEL_TOLERANCE` of the nominal whirl speed ``f_w`` (Eq. 24),
+        otherwise ``"formula, families"`` of the nearest predicted resonance
+        within that distance (e.g. ``"(f_phi+f1)/2, torsion-bending"``), else
+        empty.
+
+        Parameters
+        ----------
+        boundary : hill.trace.Boundary
+
+        Returns
+        -------
+        str
+        """
+        if "f0" not in (self.x, self.y) or len(boundary.points) == 0:
+            return ""
+        k = 0 if self.x == "f0" else 1
+        root = boundary.points[np.argmin(boundary.points[:, 1 - k])]
+        f0 = float(root[k])
+        model, _ = self.model(*root)
+        tolerance = LABEL_TOLERANCE * max(f0, 1.0)
+        try:
+            f_w = model.replace(delta=0.0, gamma=0.0, tau=0.0).whirl_speeds().f_w
+        except Exception:  # the label is a convenience; never fail on it
+            f_w = math.inf
+        if abs(f0 - f_w) < tolerance:
+            return "whirl"
+        from .resonance import predict
+
+        table = predict(model, (max(f0 - 2 * tolerance, 1e-3), f0 + 2 * tolerance), k_max=2)
+        rows = [r for r in table.rows if abs(r.f0 - f0) < tolerance]
+        if not rows:
+            return ""
+        row = min(rows, key=lambda r: abs(r.f0 - f0))
+        return f"{row.formula}, {row.families}"
 
     @property
     def fixed(self) -> dict:

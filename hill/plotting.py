@@ -56,7 +56,8 @@ def _edges(v: np.ndarray) -> np.ndarray:
 
 
 def plot_chart(chart, ax=None, boundaries=None, resonances=None, color=UNSTABLE_COLOR,
-               alpha: float = 1.0, title: str | None = None, label: str | None = "unstable"):
+               alpha: float = 1.0, title: str | None = None, label: str | None = "unstable",
+               outline=None):
     """Shade the unstable cells of a chart, optionally with boundaries and resonances.
 
     Parameters
@@ -75,6 +76,9 @@ def plot_chart(chart, ax=None, boundaries=None, resonances=None, color=UNSTABLE_
     title : str, optional
     label : str, optional
         Legend entry of the fill.
+    outline : color, optional
+        Also draw the outline of the unstable cells in this colour (to tell
+        overlaid charts apart).
 
     Returns
     -------
@@ -94,8 +98,11 @@ def plot_chart(chart, ax=None, boundaries=None, resonances=None, color=UNSTABLE_
         ax.pcolormesh(xe, ye, failed, cmap=ListedColormap([FAILED_COLOR]), vmin=0, vmax=1,
                       shading="flat", rasterized=True)
         handles.append(Patch(color=FAILED_COLOR, label=f"failed ({int(chart.failed.sum())})"))
-    ax.set_xlim(xe[0], xe[-1])
-    ax.set_ylim(ye[0], ye[-1])
+    if outline is not None and chart.shape[0] > 1 and chart.shape[1] > 1:
+        ax.contour(chart.x, chart.y, chart.unstable.astype(float), levels=[0.5], colors=[outline],
+                   linewidths=1.0)
+    ax.set_xlim(chart.x[0], chart.x[-1])
+    ax.set_ylim(chart.y[0], chart.y[-1])
     ax.set_xlabel(AXIS_LABELS.get(chart.x_name, chart.x_name))
     ax.set_ylabel(AXIS_LABELS.get(chart.y_name, chart.y_name))
     if boundaries is not None:
