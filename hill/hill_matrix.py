@@ -57,13 +57,18 @@ class HillSpectrum:
     harmonics : int
         Truncation ``N``.
     solver : str
-        ``"eig-real"``, ``"eig-complex"``, ``"lu-eig"`` or ``"qz"``.
+        ``"eig-real"``, ``"eig-complex"``, ``"lu-eig-real"``,
+        ``"lu-eig-complex"`` or ``"qz"``.
+    left_eigenvectors : ndarray, shape (2N+1, s, s(2N+1))
+        Left eigenvectors ``w`` of the pencil, ``w^H P0 = lam w^H B``, in the
+        exponential basis (same layout as ``eigenvectors``).
     """
 
     eigenvalues: np.ndarray
     eigenvectors: np.ndarray
     harmonics: int
     solver: str
+    left_eigenvectors: np.ndarray | None = None
 
 
 def block_toeplitz(coef: np.ndarray, N: int) -> np.ndarray:
@@ -205,32 +210,39 @@ def _hill_spectrum(system: PeriodicSystem, N: int) -> HillSpectrum:
     K = 2 * N + 1
     P0, B = pencil_matrices(system, N)
     T = _real_basis_transform(N) if system.is_real else None
+    real = False
     if T is not None:
         P0r = _real_or_none(P0, T, s)
         Br = None if B is None else _real_or_none(B, T, s)
         if P0r is not None and (B is None or Br is not None):
             P0, B, real = P0r, Br, True
-        else:
-            real = False
-    else:
-        real = False
     solver = "eig-real" if real else "eig-complex"
+    lu = None
     if B is not None:
         lu = scipy.linalg.lu_factor(B)
         anorm = float(np.abs(B).sum(axis=0).max())
         gecon = scipy.linalg.lapack.dgecon if real else scipy.linalg.lapack.zgecon
         rcond, _ = gecon(lu[0], anorm, norm="1")
         if rcond * PENCIL_LU_MAX_CONDITION >= 1.0:
-            P0 = scipy.linalg.lu_solve(lu, P0)
+            H = scipy.linalg.lu_solve(lu, P0)
             solver = "lu-" + solver
         else:
-            lam, V = scipy.linalg.eig(P0, B)
+            lam, W, V = scipy.linalg.eig(P0, B, left=True, right=True)
             ok = np.isfinite(lam)
-            lam, V = lam[ok], V[:, ok]
-            if real:
-                V = _kron_left(T, V.astype(complex), s)
-            return HillSpectrum(lam, V.reshape(K, s, -1), N, "qz")
-    lam, V = np.linalg.eig(P0)
-    if real:
+            return _spectrum(lam[ok], V[:, ok], W[:, ok], T if real else None, N, s, "qz")
+    else:
+        H = P0
+    lam, W, V = scipy.linalg.eig(H, left=True, right=True, check_finite=False)
+    if lu is not None:
+        # left eigenvectors of B^-1 P0 are u; those of the pencil are B^-H u
+        trans = 2 if np.iscomplexobj(lu[0]) else 1
+        W = scipy.linalg.lu_solve(lu, W.real, trans=trans) + 1j * scipy.linalg.lu_solve(lu, W.imag, trans=trans)
+    return _spectrum(lam, V, W, T if real else None, N, s, solver)
+
+
+def _spectrum(lam, V, W, T, N, s, solver) -> HillSpectrum:
+    K = 2 * N + 1
+    if T is not None:
         V = _kron_left(T, V.astype(complex), s)
-    return HillSpectrum(lam, V.reshape(K, s, -1), N, solver)
+        W = _kron_left(T, W.astype(complex), s)
+    return HillSpectrum(lam, V.reshape(K, s, -1), N, solver, W.reshape(K, s, -1))

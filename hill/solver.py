@@ -8,6 +8,7 @@ import warnings
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from .correction import eigenvalue_conditions, truncation_corrections
 from .hill_matrix import hill_spectrum
 from .result import ConvergenceWarning, FloquetResult, canonical_exponents
 from .selection import select_exponents
@@ -20,19 +21,24 @@ __all__ = ["analyze", "DEFAULT_MAX_SIZE"]
 #: 2-core machine, beyond any interactive use.
 DEFAULT_MAX_SIZE = 2400
 
-#: Successive truncation changes shrinking by less than this ratio are taken
-#: as geometric convergence (the Hill truncation error of finite Fourier
-#: coefficients decays faster than geometrically), which allows the tail
-#: estimate in :func:`_truncation_error`; 0.3 keeps the tail sum within 1.5x
-#: of its first term.
-GEOMETRIC_RATIO_MAX = 0.3
+#: Two successive truncations are consistent when their corrected exponents
+#: differ by at most this factor times the sum of their error estimates.
+#: The estimate |dlam| measured against the converged answer tracks the true
+#: error of the uncorrected eigenvalue to within a few per cent (see the
+#: tests), and the corrected value is more accurate than that, so 3 only
+#: absorbs rounding and the second-order remainder.
+CONSISTENCY_FACTOR = 3.0
 
-#: A truncation change at most this fraction of omega means the coarser
-#: truncation already had about four correct digits: its eigenvectors are
-#: resolved and the changes that follow decay at the asymptotic rate.  Larger
-#: changes (a selection that still moves between truncations) never feed the
-#: geometric tail estimate.
-ASYMPTOTIC_CHANGE = 1e-4
+#: The next truncation is chosen so that the extrapolated correction falls to
+#: this fraction of tol (a margin for the decay not being exactly geometric).
+TARGET_MARGIN = 0.1
+
+#: Rounding estimate of an eigenvalue: this factor times machine epsilon times
+#: the pencil norm times the eigenvalue's condition number (the first-order
+#: effect of a backward error eps |A|).  Measured: next to Mathieu's a_0 curve
+#: at q = 5 (condition 1.6e3) the exponents of truncations N = 10..20 spread
+#: by 3e-12, and this estimate gives 1.2e-11.
+ROUNDING_FACTOR = 1.0
 
 #: Smallest truncation tried first by the adaptive scheme.
 MIN_HARMONICS = 2
@@ -57,53 +63,95 @@ def _sort_key(lam: np.ndarray) -> np.ndarray:
     return np.lexsort((lam.imag, -np.round(lam.real, 12)))
 
 
+def _pencil_scale(system: PeriodicSystem, N: int) -> float:
+    """Norm estimate of the truncated Hill pencil: |A| + N omega |B|."""
+    if system.order == 1:
+        a = float(np.abs(system.coefficients["A"]).sum(axis=0).max())
+        return a + N * system.omega
+    c = {k: float(np.abs(v).sum(axis=0).max()) for k, v in system.coefficients.items()}
+    return 1.0 + c["K"] + c["C"] + N * system.omega * max(1.0, c["M"])
+
+
 def _solve(system: PeriodicSystem, N: int):
+    """One truncation: selected, corrected exponents and their data."""
     spec = hill_spectrum(system, N)
-    sel = select_exponents(spec, system.state_dim, system.n if system.order == 2 else system.n, system.omega)
+    sel = select_exponents(spec, system.state_dim, system.n, system.omega)
     raw = spec.eigenvalues[sel.index]
-    lam = canonical_exponents(raw, system.omega)
-    shift = np.round((raw.imag - lam.imag) / system.omega).astype(int)
+    V = spec.eigenvectors[:, :, sel.index]
+    W = spec.left_eigenvectors[:, :, sel.index]
+    dlam = truncation_corrections(system, N, raw, V, W)
+    # rounding: eps * |pencil| * condition number of each eigenvalue
+    kappa = eigenvalue_conditions(system, N, V, W)
+    rounding = ROUNDING_FACTOR * np.finfo(float).eps * _pencil_scale(system, N) * kappa
+    finite = np.isfinite(dlam)
+    corrected = raw + np.where(finite, dlam, 0)
+    lam = canonical_exponents(corrected, system.omega)
+    shift = np.round((corrected.imag - lam.imag) / system.omega).astype(int)
+    # per-harmonic decay of the eigenvectors at the truncation edge
+    e = sel.energy[sel.index].sum(axis=2)  # (m, 2N+1)
+    edge = np.maximum(e[:, 0], e[:, -1])
+    inner = np.maximum(e[:, 1], e[:, -2]) if N >= 1 else edge
+    with np.errstate(all="ignore"):
+        decay = float(np.max(np.where(inner > 0, edge / inner, 1.0)))
     order = _sort_key(lam)
     return {
         "N": N,
         "exponents": lam[order],
+        # estimated error of the reported exponents (see hill.correction)
+        "correction": float(np.max(np.abs(dlam))) if finite.all() else np.inf,
+        "rounding": float(np.max(rounding)),
+        "condition": kappa[order],
+        "decay": decay,
         "shift": shift[order],
         "energy": sel.energy[sel.index][order],
         "centroid": sel.centroid[sel.index][order],
         "rule": sel.rule,
         "solver": spec.solver,
-        "count": sel.index.size,
     }
 
 
-def _truncation_error(changes: list[float], omega: float) -> float:
-    """Error estimate of the finest truncation from the successive changes.
+def _consistent(prev, cur, change: float, tol: float) -> bool:
+    """Did the coarser level's estimate account for the change to this one?
 
-    With one change, the change itself (the coarser result's error bounds the
-    finer one's when convergence is monotone).  With two or more, if the
-    previous change was already in the asymptotic regime (at most
-    ``ASYMPTOTIC_CHANGE * omega``) and the last two changes shrink by a ratio
-    ``r < GEOMETRIC_RATIO_MAX``, the remaining error of the finest result is
-    that of a geometric tail, ``d_last r / (1 - r)``; otherwise the last
-    change.
+    The corrected exponents of two truncations may differ by at most the sum
+    of their estimated errors (times ``CONSISTENCY_FACTOR``); a larger change
+    means a coarser selection or estimate was not yet trustworthy.
     """
-    if not changes:
-        return np.inf
-    d = changes[-1]
-    if len(changes) >= 2 and 0 < changes[-2] <= ASYMPTOTIC_CHANGE * omega:
-        r = d / changes[-2]
-        if r < GEOMETRIC_RATIO_MAX:
-            return d * r / (1.0 - r)
-    return d
+    return change <= CONSISTENCY_FACTOR * (prev["correction"] + cur["correction"]) + tol
+
+
+def _predict_harmonics(runs, tol: float, H: int, N_max: int) -> int:
+    """Next truncation, from the decay of the error estimate.
+
+    With two truncations the decay rate is measured between them; with one it
+    is taken from the eigenvectors' energy ratio between the last two
+    harmonics at the edge (the error falls by about that factor per extra
+    harmonic).  The step aims at ``TARGET_MARGIN * tol`` and lies between one
+    harmonic and ``max(H, N)``.
+    """
+    last = runs[-1]
+    N = last["N"]
+    step_max = max(H, N, 1)
+    d1 = last["correction"]
+    rate = None
+    if len(runs) >= 2:
+        d0 = runs[-2]["correction"]
+        if 0 < d1 < d0 < np.inf:
+            rate = np.log(d1 / d0) / (N - runs[-2]["N"])
+    elif 0 < last["decay"] < 1:
+        rate = np.log(last["decay"])
+    if rate is None or not np.isfinite(d1) or d1 <= 0:
+        step = max(H, N // 2, 1)
+    elif d1 <= tol:
+        step = 1
+    else:
+        step = int(np.clip(np.ceil(np.log(TARGET_MARGIN * tol / d1) / rate), 1, step_max))
+    return min(N + step, N_max)
 
 
 def _liouville(run, system: PeriodicSystem) -> float:
     """|sum of Re(exponents) - mean trace|: zero for the true exponents."""
     return abs(run["exponents"].real.sum() - system.mean_trace().real)
-
-
-def _next_harmonics(N: int, bandwidth: int) -> int:
-    return N + max(bandwidth, N // 2, 1)
 
 
 def analyze(
@@ -176,29 +224,34 @@ def analyze(
 
     t_start = time.perf_counter()
     omega = system.omega
+    history = []
     if harmonics is not None:
         if isinstance(harmonics, bool) or not isinstance(harmonics, (int, np.integer)) or harmonics < 1:
             raise ValueError(f"harmonics must be a positive integer, got {harmonics!r}")
-        N_coarse = int(harmonics) - max(1, H)
-        runs = ([_solve(system, N_coarse)] if N_coarse >= 1 else []) + [_solve(system, int(harmonics))]
-        changes = [_match_error(b["exponents"], a["exponents"], omega) for a, b in zip(runs, runs[1:])]
-        trunc_err = _truncation_error(changes, omega)
+        runs = [_solve(system, int(harmonics))]
+        consistent = True
+    elif H == 0:
+        # constant coefficients: every truncation is exact
+        runs = [_solve(system, 1)]
+        consistent = True
     else:
-        N = max(MIN_HARMONICS, 2 * H)
-        runs = [_solve(system, N)]
-        changes = []
+        runs = [_solve(system, max(MIN_HARMONICS, 2 * H))]
+        consistent = False
         while True:
-            N_next = min(_next_harmonics(runs[-1]["N"], H), max_harmonics)
+            N_next = _predict_harmonics(runs, tol, H, max_harmonics)
             if N_next <= runs[-1]["N"]:
                 break
             runs.append(_solve(system, N_next))
-            changes.append(_match_error(runs[-1]["exponents"], runs[-2]["exponents"], omega))
-            if max(_truncation_error(changes, omega), _liouville(runs[-1], system)) <= tol:
+            change = _match_error(runs[-1]["exponents"], runs[-2]["exponents"], omega)
+            history.append((N_next, change))
+            consistent = _consistent(runs[-2], runs[-1], change, tol)
+            if consistent and max(runs[-1]["correction"], _liouville(runs[-1], system)) <= tol:
                 break
-        trunc_err = _truncation_error(changes, omega)
-    history = [(b["N"], d) for b, d in zip(runs[1:], changes)]
     final = runs[-1]
     lam = final["exponents"]
+    trunc_err = final["correction"] + final["rounding"]
+    if not consistent:
+        trunc_err = max(trunc_err, history[-1][1]) if history else np.inf
     liouville = _liouville(final, system)
     error = max(trunc_err, liouville)
     converged = bool(error <= tol)
@@ -219,9 +272,11 @@ def analyze(
             "eigensolver": final["solver"],
             "history": history,
             "harmonic_shift": final["shift"],
+            "condition": final["condition"],
             "centroid": final["centroid"],
             "liouville_residual": float(liouville),
-            "truncation_change": float(trunc_err),
+            "truncation_correction": float(final["correction"]),
+            "consistent": consistent,
             "matrix_size": s * (2 * final["N"] + 1),
             "time": elapsed,
         },

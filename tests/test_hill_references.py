@@ -300,3 +300,52 @@ def test_result_is_immutable_and_self_describing():
     np.testing.assert_allclose(r.multipliers, np.exp(r.exponents * np.pi))
     np.testing.assert_allclose(r.participation.sum(axis=1), 1.0)
     assert "selection" in r.info and "history" in r.info
+
+
+@pytest.mark.parametrize(
+    "name",
+    ["mathieu-q1", "mathieu-q5", "random-5", "time-varying-mass", "first-order"],
+)
+def test_error_estimate_bounds_the_true_error(name):
+    # The reported error_estimate is a first-order estimate of the truncation
+    # error (plus rounding).  Against converged answers (Hill at a truncation
+    # where the estimate is at rounding level) the actual error may exceed it
+    # by up to a factor 2 (measured on 60 random systems, 246 truncations,
+    # docs/validation.md), when a weak distant resonance is not yet inside the
+    # truncation; a larger excess would mean the estimate is broken.  The
+    # floor 1e-13 is the rounding level of the eigen-decompositions.
+    rng = np.random.default_rng(11)
+    systems = {
+        "mathieu-q1": mathieu(1.0, 1.0),
+        "mathieu-q5": mathieu(1.5, 5.0),
+        "random-5": random_system(rng, 5, depth=0.1),
+        "time-varying-mass": hill.PeriodicSystem.from_fourier(
+            1.0, M={0: [[1.0]], 1: ([[0.3]], [[0.0]])}, C=[[0.02]], K={0: [[1.1]], 2: ([[0.0]], [[0.4]])}
+        ),
+        "first-order": hill.PeriodicSystem.first_order(
+            1.3, {0: np.array([[0.0, 1.0], [-2.0, -0.05]]), 1: (np.array([[0.0, 0.0], [0.8, 0.0]]), np.zeros((2, 2)))}
+        ),
+    }
+    s = systems[name]
+    truth = hill.analyze(s, harmonics=16, tol=1e-6).exponents
+    for N in range(3, 9):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", hill.ConvergenceWarning)
+            r = hill.analyze(s, harmonics=N)
+        actual = wrapped_error(r.exponents, truth, s.omega)
+        assert actual <= max(2 * r.error_estimate, 1e-13), (N, actual, r.error_estimate)
+
+
+def test_floquet_reference_confirms_driveline_like_estimate():
+    # The same check against the independent time-domain method, on a 3-DOF
+    # system with strong (15%) modulation of a time-varying mass; factor 2
+    # as above, floor 1e-10 from the reference's own accuracy.
+    import floquet_ref
+
+    s = random_system(np.random.default_rng(5), 3, depth=0.15)
+    ref = floquet_ref.analyze(s, rtol=1e-12).exponents  # accurate to ~1e-11
+    for N in range(2, 7):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", hill.ConvergenceWarning)
+            r = hill.analyze(s, harmonics=N)
+        assert wrapped_error(r.exponents, ref, s.omega) <= max(2 * r.error_estimate, 1e-10)
