@@ -59,16 +59,31 @@ class HillSpectrum:
     solver : str
         ``"eig-real"``, ``"eig-complex"``, ``"lu-eig-real"``,
         ``"lu-eig-complex"`` or ``"qz"``.
-    left_eigenvectors : ndarray, shape (2N+1, s, s(2N+1))
-        Left eigenvectors ``w`` of the pencil, ``w^H P0 = lam w^H B``, in the
-        exponential basis (same layout as ``eigenvectors``).
+    left : callable
+        Maps eigenvalue indices to their left eigenvectors (computed on
+        demand: only the selected ones are needed); see
+        :meth:`left_eigenvectors`.
     """
 
     eigenvalues: np.ndarray
     eigenvectors: np.ndarray
     harmonics: int
     solver: str
-    left_eigenvectors: np.ndarray | None = None
+    left: object = None
+
+    def left_eigenvectors(self, index) -> np.ndarray:
+        """Left (pencil) eigenvectors of the eigenvalues ``index``.
+
+        Parameters
+        ----------
+        index : array_like of int
+
+        Returns
+        -------
+        ndarray, shape (2N+1, s, len(index))
+            ``w`` with ``w^H P0 = lam w^H B``, exponential basis.
+        """
+        return self.left(np.asarray(index))
 
 
 def block_toeplitz(coef: np.ndarray, N: int) -> np.ndarray:
@@ -233,16 +248,24 @@ def _hill_spectrum(system: PeriodicSystem, N: int) -> HillSpectrum:
     else:
         H = P0
     lam, W, V = scipy.linalg.eig(H, left=True, right=True, check_finite=False)
-    if lu is not None:
-        # left eigenvectors of B^-1 P0 are u; those of the pencil are B^-H u
-        trans = 2 if np.iscomplexobj(lu[0]) else 1
-        W = scipy.linalg.lu_solve(lu, W.real, trans=trans) + 1j * scipy.linalg.lu_solve(lu, W.imag, trans=trans)
-    return _spectrum(lam, V, W, T if real else None, N, s, solver)
+    return _spectrum(lam, V, W, T if real else None, N, s, solver, lu)
 
 
-def _spectrum(lam, V, W, T, N, s, solver) -> HillSpectrum:
+def _spectrum(lam, V, W, T, N, s, solver, lu=None) -> HillSpectrum:
     K = 2 * N + 1
     if T is not None:
         V = _kron_left(T, V.astype(complex), s)
-        W = _kron_left(T, W.astype(complex), s)
-    return HillSpectrum(lam, V.reshape(K, s, -1), N, solver, W.reshape(K, s, -1))
+
+    def left(index):
+        Wi = W[:, index]
+        if lu is not None:
+            # left eigenvectors of B^-1 P0 are u; those of the pencil are B^-H u
+            trans = 2 if np.iscomplexobj(lu[0]) else 1
+            Wi = scipy.linalg.lu_solve(lu, Wi.real, trans=trans) + 1j * scipy.linalg.lu_solve(
+                lu, Wi.imag, trans=trans
+            )
+        if T is not None:
+            Wi = _kron_left(T, Wi.astype(complex), s)
+        return Wi.reshape(K, s, -1)
+
+    return HillSpectrum(lam, V.reshape(K, s, -1), N, solver, left)

@@ -78,7 +78,7 @@ def _solve(system: PeriodicSystem, N: int):
     sel = select_exponents(spec, system.state_dim, system.n, system.omega)
     raw = spec.eigenvalues[sel.index]
     V = spec.eigenvectors[:, :, sel.index]
-    W = spec.left_eigenvectors[:, :, sel.index]
+    W = spec.left_eigenvectors(sel.index)
     dlam = truncation_corrections(system, N, raw, V, W)
     # rounding: eps * |pencil| * condition number of each eigenvalue
     kappa = eigenvalue_conditions(system, N, V, W)
