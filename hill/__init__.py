@@ -10,6 +10,7 @@ from .system import PeriodicSystem
 from .solver import analyze
 from . import models
 from .models import Driveline, ValidityWarning
+from . import resonance
 from .forced import ForcedResponse, ResonanceWarning, driveline_forced_response, forced_response
 
 __all__ = [
@@ -20,6 +21,7 @@ __all__ = [
     "canonical_exponents",
     "STABILITY_TOL",
     "models",
+    "resonance",
     "Driveline",
     "ValidityWarning",
     "forced_response",
