@@ -276,7 +276,7 @@ class PeriodicSystem:
         """Highest harmonic present in any coefficient."""
         return max((c.shape[0] - 1) // 2 for c in self.coefficients.values())
 
-    @property
+    @cached_property
     def is_real(self) -> bool:
         """True if every coefficient is real for real ``t``."""
         return all(
