@@ -165,6 +165,25 @@ def high_frequency_error():
     return worst
 
 
+def estimate_reliability(rng, trials=60):
+    """Actual error / error_estimate over random systems and truncations."""
+    fixed, adaptive = [], []
+    for _ in range(trials):
+        n = int(rng.integers(1, 6))
+        s = random_system(rng, n, omega=float(rng.uniform(0.8, 3.0)), depth=float(rng.uniform(0.02, 0.2)))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", hill.ConvergenceWarning)
+            truth = hill.analyze(s, harmonics=18).exponents
+            for N in range(2, 8):
+                r = hill.analyze(s, harmonics=N)
+                if r.error_estimate > 1e-12:
+                    fixed.append(distance(r.exponents, truth, s.omega) / r.error_estimate)
+            for tol in (1e-6, 1e-8, 1e-10):
+                r = hill.analyze(s, tol=tol)
+                adaptive.append(distance(r.exponents, truth, s.omega) / max(r.error_estimate, 1e-13))
+    return np.array(fixed), np.array(adaptive)
+
+
 def main():
     rng = np.random.default_rng(7)
     t0 = time.perf_counter()
@@ -183,6 +202,7 @@ def main():
         ("Natural frequency 10.3, 25.7, 40.2 times omega", "`floquet_ref` DOP853 monodromy", "1e-8", high_frequency_error()),
     ]
     meis = meissner_errors()
+    fixed, adaptive = estimate_reliability(np.random.default_rng(0))
     lines = [
         "# Validation report",
         "",
@@ -208,6 +228,22 @@ def main():
         "| --- | --- |",
     ]
     lines += [f"| {k} | {e:.2e} |" for k, e in meis]
+    lines += [
+        "",
+        "## Reliability of the error estimate",
+        "",
+        "60 random systems (1 to 5 DOF, time-varying M, C, K, modulation 2-20%, omega 0.8-3); "
+        "actual exponent error against Hill at N = 18, divided by the reported `error_estimate` "
+        "(values below 1: the estimate was conservative).",
+        "",
+        "| runs | count | median | 90th percentile | max | share above 1 |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for name, r in (("fixed harmonics N = 2..7", fixed), ("adaptive, tol 1e-6/1e-8/1e-10", adaptive)):
+        lines.append(
+            f"| {name} | {r.size} | {np.median(r):.2g} | {np.percentile(r, 90):.2g} | {r.max():.2g} | "
+            f"{np.mean(r > 1):.1%} |"
+        )
     OUT.write_text("\n".join(lines) + "\n")
     print(f"wrote {OUT}")
 
