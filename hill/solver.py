@@ -40,6 +40,11 @@ TARGET_MARGIN = 0.1
 #: by 3e-12, and this estimate gives 1.2e-11.
 ROUNDING_FACTOR = 1.0
 
+#: The first-order correction is used only while it is below this fraction
+#: of the distance to the nearest other eigenvalue of the truncation; past
+#: that (near a Jordan block) the perturbation series is not valid.
+PERTURBATIVE_FRACTION = 0.5
+
 #: Smallest truncation tried first by the adaptive scheme.
 MIN_HARMONICS = 2
 
@@ -80,11 +85,20 @@ def _solve(system: PeriodicSystem, N: int):
     V = spec.eigenvectors[:, :, sel.index]
     W = spec.left_eigenvectors(sel.index)
     dlam = truncation_corrections(system, N, raw, V, W)
-    # rounding: eps * |pencil| * condition number of each eigenvalue
+    # rounding: eps * |pencil| * condition number of each eigenvalue, at most
+    # the sqrt(eps) sensitivity of a (2x2) Jordan block
+    eps = np.finfo(float).eps
+    scale = _pencil_scale(system, N)
     kappa = eigenvalue_conditions(system, N, V, W)
-    rounding = ROUNDING_FACTOR * np.finfo(float).eps * _pencil_scale(system, N) * kappa
-    finite = np.isfinite(dlam)
-    corrected = raw + np.where(finite, dlam, 0)
+    with np.errstate(invalid="ignore"):
+        rounding = np.minimum(ROUNDING_FACTOR * eps * scale * kappa, np.sqrt(eps) * scale)
+    # first-order perturbation holds while the correction is small next to
+    # the distance to the nearest other eigenvalue of the truncation
+    dist = np.abs(spec.eigenvalues[None, :] - raw[:, None])
+    dist[np.arange(raw.size), sel.index] = np.inf
+    gap = dist.min(axis=1)
+    valid = np.isfinite(dlam) & (np.abs(dlam) < PERTURBATIVE_FRACTION * gap)
+    corrected = raw + np.where(valid, dlam, 0)
     lam = canonical_exponents(corrected, system.omega)
     shift = np.round((corrected.imag - lam.imag) / system.omega).astype(int)
     # per-harmonic decay of the eigenvectors at the truncation edge
@@ -98,7 +112,8 @@ def _solve(system: PeriodicSystem, N: int):
         "N": N,
         "exponents": lam[order],
         # estimated error of the reported exponents (see hill.correction)
-        "correction": float(np.max(np.abs(dlam))) if finite.all() else np.inf,
+        "correction": float(np.max(np.abs(dlam[valid]), initial=0.0)),
+        "perturbative": bool(valid.all()),
         "rounding": float(np.max(rounding)),
         "condition": kappa[order],
         "decay": decay,
@@ -108,6 +123,15 @@ def _solve(system: PeriodicSystem, N: int):
         "rule": sel.rule,
         "solver": spec.solver,
     }
+
+
+def _truncation_estimate(run, change) -> float:
+    """Truncation error of a level: the perturbative estimate, or, for
+    exponents where perturbation theory does not hold (near a Jordan block),
+    the change from the previous level."""
+    if run["perturbative"]:
+        return run["correction"]
+    return max(run["correction"], np.inf if change is None else change)
 
 
 def _consistent(prev, cur, change: float, tol: float) -> bool:
@@ -245,13 +269,22 @@ def analyze(
             change = _match_error(runs[-1]["exponents"], runs[-2]["exponents"], omega)
             history.append((N_next, change))
             consistent = _consistent(runs[-2], runs[-1], change, tol)
-            if consistent and max(runs[-1]["correction"], _liouville(runs[-1], system)) <= tol:
+            # stop when the truncation error is below tol, or below the
+            # rounding level, which more harmonics cannot improve
+            floor = max(tol, runs[-1]["rounding"])
+            if (
+                consistent
+                and _truncation_estimate(runs[-1], change) <= floor
+                and _liouville(runs[-1], system) <= max(tol, system.state_dim * runs[-1]["rounding"])
+            ):
                 break
     final = runs[-1]
     lam = final["exponents"]
-    trunc_err = final["correction"] + final["rounding"]
-    if not consistent:
-        trunc_err = max(trunc_err, history[-1][1]) if history else np.inf
+    last_change = history[-1][1] if history else None
+    trunc_err = _truncation_estimate(final, last_change)
+    if not consistent and last_change is not None:
+        trunc_err = max(trunc_err, last_change)
+    trunc_err += final["rounding"]
     liouville = _liouville(final, system)
     error = max(trunc_err, liouville)
     converged = bool(error <= tol)
