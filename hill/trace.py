@@ -50,6 +50,7 @@ sizes are fractions of the axis ranges.
 from __future__ import annotations
 
 import math
+import sys
 import time
 import warnings
 from concurrent.futures import ProcessPoolExecutor
@@ -111,7 +112,7 @@ ONE_SIDED_BIAS = 0.05
 FIRST_STEP_REACH = 6.0
 
 #: Points per branch at most.
-MAX_POINTS = 1500
+MAX_POINTS = 400
 
 #: A chord from the last point to the start shorter than this many steps
 #: (after the branch has gone at least ``CLOSE_MIN_ARC`` steps) closes it.
@@ -741,11 +742,11 @@ def trace_boundaries(
         Initial continuation step (unit-square units); default half the
         smaller scan spacing.
     executor : concurrent.futures.Executor, optional
-        Runs the scan and the tracing of several seeds at once; default: a
-        process pool over all cores (:class:`hill.sweep.SerialExecutor` for
-        one process).
+        Runs the coarse scan; default: a process pool over all cores
+        (:class:`hill.sweep.SerialExecutor` for one process).  The
+        continuation itself runs in the calling process, one seed at a time.
     progress : bool
-        Progress line for the scan.
+        Progress line for the scan, and one line per traced seed (stderr).
     labeler : callable, optional
         ``labeler(boundary) -> str``; overrides the factory's ``label``.
 
@@ -795,12 +796,16 @@ def trace_boundaries(
             seeds.append((za, zb, axis, ga, gb))
         traced: list[dict] = []
         lines: list[np.ndarray] = []
+        coverage: list[np.ndarray] = []
         evaluations = chart.evaluations
         spacing = 2.0 / max(nx - 1, ny - 1)
         remaining = list(seeds)
-        parallel = 1 if isinstance(executor, SerialExecutor) else max(1, workers)
+        # seeds are traced one at a time, in the calling process: batches of
+        # seeds traced in parallel kept re-tracing the same curve (seeds of
+        # one curve are not known to be covered until it is traced)
+        parallel = 1
         while remaining:
-            remaining = [s for s in remaining if not _covered(s, lines)]
+            remaining = [s for s in remaining if not _covered(s, coverage)]
             if not remaining:
                 break
             batch = []
@@ -810,13 +815,21 @@ def trace_boundaries(
                     batch.append(s)
                 if len(batch) == parallel:
                     break
-            futures = [executor.submit(_trace_seed, factory, s, frame, method, tol, options, h0, xtol)
+            futures = [SerialExecutor().submit(_trace_seed, factory, s, frame, method, tol, options, h0, xtol)
                        for s in batch]
             for s, fut in zip(batch, futures):
                 out = fut.result()
                 evaluations += out["evaluations"]
                 remaining.remove(s)
-                if _duplicate(out["z"], lines):
+                duplicate = _duplicate(out["z"], lines)
+                # every traced polyline covers seeds, a duplicate too
+                coverage.append(_extend_ends(out["z"]))
+                if progress:
+                    sys.stderr.write(
+                        f"trace: {len(out['z'])} points, ends {out['ends']}, "
+                        f"{out['evaluations']} evaluations{' (duplicate)' if duplicate else ''}; "
+                        f"{len(remaining)} seeds left, {time.perf_counter() - t_start:.0f} s\n")
+                if duplicate:
                     continue
                 traced.append(out)
                 lines.append(out["z"])
