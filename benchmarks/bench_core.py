@@ -17,37 +17,10 @@ import time
 import warnings
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 import floquet_ref
 import hill
-
-
-def random_system(rng, n=9, omega=2.0, depth=0.03):
-    Q, _ = np.linalg.qr(rng.standard_normal((n, n)))
-    w = rng.uniform(1.0, 4.0, n)
-    K0 = Q @ np.diag(w**2) @ Q.T
-    C0 = 0.02 * Q @ np.diag(w) @ Q.T
-    M0 = np.eye(n)
-
-    def mod(X0):
-        R = rng.standard_normal((n, n))
-        return depth * np.linalg.norm(X0, 2) * R / np.linalg.norm(R, 2)
-
-    return hill.PeriodicSystem.from_fourier(
-        omega,
-        M={0: M0, 1: (mod(M0), mod(M0))},
-        C={0: C0, 1: (mod(C0), mod(C0))},
-        K={0: K0, 1: (mod(K0), mod(K0))},
-    )
-
-
-def exponent_distance(a, b, omega):
-    d = a[:, None] - b[None, :]
-    im = d.imag - omega * np.round(d.imag / omega)
-    cost = np.hypot(d.real, im)
-    r, c = linear_sum_assignment(cost)
-    return cost[r, c].max()
+from hill.examples import random_system
 
 
 def timed(fn, repeat):
@@ -64,15 +37,15 @@ def main():
     ap.add_argument("--repeat", type=int, default=7)
     ap.add_argument("--seed", type=int, default=2)
     args = ap.parse_args()
-    system = random_system(np.random.default_rng(args.seed))
-    truth = hill.analyze(system, tol=1e-13 if False else 1e-12).exponents
+    system = random_system(np.random.default_rng(args.seed), 9, omega=2.0, depth=0.03)
+    truth = hill.analyze(system, tol=1e-12).exponents
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", hill.ConvergenceWarning)
         th, h = timed(lambda: hill.analyze(system, tol=1e-8), args.repeat)
         # DOP853 tolerance chosen for an exponent error of about 1e-8
         tr, r = timed(lambda: floquet_ref.analyze(system, rtol=1e-9, atol=1e-12, tol=1e-8), args.repeat)
-    eh = exponent_distance(h.exponents, truth, system.omega)
-    er = exponent_distance(r.exponents, truth, system.omega)
+    eh = hill.exponent_distance(h.exponents, truth, system.omega)
+    er = hill.exponent_distance(r.exponents, truth, system.omega)
     print(f"system: {system!r}")
     print(f"hill.analyze(tol=1e-8):     {th * 1e3:8.1f} ms   N={h.harmonics}   error vs N=tight: {eh:.1e}")
     print(f"floquet_ref DOP853 rtol1e-9: {tr * 1e3:8.1f} ms   nfev={r.info.get('nfev')}   error: {er:.1e}")

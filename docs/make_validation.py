@@ -23,39 +23,10 @@ import scipy.special
 
 import floquet_ref
 import hill
+from hill.examples import mathieu, meissner, random_system
+from hill.result import exponent_distance as distance
 
 OUT = Path(__file__).with_name("validation.md")
-
-
-def mathieu(a, q):
-    return hill.PeriodicSystem.from_fourier(2.0, M=[[1.0]], K={0: [[a]], 1: ([[-2.0 * q]], [[0.0]])})
-
-
-def distance(a, b, omega):
-    from scipy.optimize import linear_sum_assignment
-
-    d = np.asarray(a)[:, None] - np.asarray(b)[None, :]
-    im = d.imag - omega * np.round(d.imag / omega)
-    cost = np.hypot(d.real, im)
-    r, c = linear_sum_assignment(cost)
-    return float(cost[r, c].max())
-
-
-def random_system(rng, n, omega=2.0, depth=0.05):
-    Q, _ = np.linalg.qr(rng.standard_normal((n, n)))
-    w = rng.uniform(1.0, 4.0, n)
-    K0 = Q @ np.diag(w**2) @ Q.T
-    C0 = 0.02 * Q @ np.diag(w) @ Q.T
-    M0 = np.eye(n)
-
-    def mod(X0):
-        R = rng.standard_normal((n, n))
-        return depth * np.linalg.norm(X0, 2) * R / np.linalg.norm(R, 2)
-
-    return hill.PeriodicSystem.from_fourier(
-        omega, M={0: M0, 1: (mod(M0), mod(M0))}, C={0: C0, 1: (mod(C0), mod(C0))},
-        K={0: K0, 1: (mod(K0), mod(K0))},
-    )
 
 
 def mathieu_curve_error():
@@ -109,10 +80,7 @@ def meissner_errors():
     exact = np.log(np.linalg.eigvals(Phi).astype(complex)) / T
     out = []
     for Kh in (3, 7, 15, 31):
-        K = {0: [[kbar]]}
-        for j in range(1, Kh + 1, 2):
-            K[j] = ([[dk * 4 / np.pi * (-1) ** ((j - 1) // 2) / j]], [[0.0]])
-        r = hill.analyze(hill.PeriodicSystem.from_fourier(1.0, M=[[1.0]], K=K), tol=1e-11)
+        r = hill.analyze(meissner(kbar, dk, Kh), tol=1e-11)
         out.append((Kh, distance(r.exponents, exact, 1.0)))
     return out
 
@@ -123,7 +91,7 @@ def liouville_error(rng):
         s = random_system(rng, n, depth=0.1)
         r = hill.analyze(s)
 
-        def f(t):
+        def f(t, s=s):
             M, C, _ = s.at(t)
             return -np.trace(np.linalg.solve(M, C)).real
 
@@ -136,7 +104,7 @@ def cross_method_error(rng):
     worst, cases, th, tr = 0.0, 0, 0.0, 0.0
     for n in (1, 2, 4, 6, 9):
         for _ in range(2):
-            s = random_system(rng, n)
+            s = random_system(rng, n, depth=0.05)
             t = time.perf_counter()
             h = hill.analyze(s, tol=1e-10)
             th += time.perf_counter() - t

@@ -5,12 +5,12 @@ The main entry points are :class:`PeriodicSystem` (the system) and
 cross-check lives in the separate package :mod:`floquet_ref`.
 """
 
-from .result import STABILITY_TOL, ConvergenceWarning, FloquetResult, canonical_exponents
+from .result import STABILITY_TOL, ConvergenceWarning, FloquetResult, canonical_exponents, exponent_distance
 from .system import PeriodicSystem
 from .solver import analyze
 from . import models
 from .models import Driveline, ValidityWarning
-from . import resonance
+from . import examples, resonance
 from .forced import ForcedResponse, ResonanceWarning, driveline_forced_response, forced_response
 
 __all__ = [
@@ -19,6 +19,8 @@ __all__ = [
     "FloquetResult",
     "ConvergenceWarning",
     "canonical_exponents",
+    "exponent_distance",
+    "examples",
     "STABILITY_TOL",
     "models",
     "resonance",

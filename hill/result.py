@@ -7,7 +7,13 @@ from typing import Any, Mapping
 
 import numpy as np
 
-__all__ = ["FloquetResult", "ConvergenceWarning", "canonical_exponents", "STABILITY_TOL"]
+__all__ = [
+    "FloquetResult",
+    "ConvergenceWarning",
+    "canonical_exponents",
+    "exponent_distance",
+    "STABILITY_TOL",
+]
 
 #: A system is called stable when its growth rate is at most
 #: ``STABILITY_TOL * omega``.  Marginally stable (conservative) systems have a
@@ -49,6 +55,33 @@ def canonical_exponents(exponents, omega: float) -> np.ndarray:
     im = np.where(im <= -0.5 * omega * (1 - EDGE_SNAP), im + omega, im)
     im = np.where(im > 0.5 * omega * (1 + EDGE_SNAP), im - omega, im)
     return lam.real + 1j * im
+
+
+def exponent_distance(a, b, omega: float) -> float:
+    """Largest distance between two sets of exponents, matched one to one.
+
+    Imaginary differences are taken modulo ``omega`` (exponents are defined
+    modulo ``i omega``); the matching minimises the total distance
+    (``scipy.optimize.linear_sum_assignment``).
+
+    Parameters
+    ----------
+    a, b : array_like of complex, shape (m,)
+        The two sets.
+    omega : float
+        Fundamental frequency.
+
+    Returns
+    -------
+    float
+    """
+    from scipy.optimize import linear_sum_assignment
+
+    d = np.asarray(a, dtype=complex)[:, None] - np.asarray(b, dtype=complex)[None, :]
+    im = d.imag - omega * np.round(d.imag / omega)
+    cost = np.hypot(d.real, im)
+    r, c = linear_sum_assignment(cost)
+    return float(cost[r, c].max())
 
 
 def _frozen(a):

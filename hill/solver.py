@@ -6,11 +6,10 @@ import time
 import warnings
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 from .correction import eigenvalue_conditions, truncation_corrections
 from .hill_matrix import hill_spectrum
-from .result import ConvergenceWarning, FloquetResult, canonical_exponents
+from .result import ConvergenceWarning, FloquetResult, canonical_exponents, exponent_distance
 from .selection import select_exponents
 from .system import PeriodicSystem
 
@@ -47,20 +46,6 @@ PERTURBATIVE_FRACTION = 0.5
 
 #: Smallest truncation tried first by the adaptive scheme.
 MIN_HARMONICS = 2
-
-
-def _wrapped_distance(a: np.ndarray, b: np.ndarray, omega: float) -> np.ndarray:
-    """|a - b| with the imaginary difference taken modulo omega (matrix)."""
-    d = a[:, None] - b[None, :]
-    im = d.imag - omega * np.round(d.imag / omega)
-    return np.hypot(d.real, im)
-
-
-def _match_error(a: np.ndarray, b: np.ndarray, omega: float) -> float:
-    """Largest distance between two exponent sets after optimal matching."""
-    cost = _wrapped_distance(a, b, omega)
-    r, c = linear_sum_assignment(cost)
-    return float(cost[r, c].max())
 
 
 def _sort_key(lam: np.ndarray) -> np.ndarray:
@@ -266,7 +251,7 @@ def analyze(
             if N_next <= runs[-1]["N"]:
                 break
             runs.append(_solve(system, N_next))
-            change = _match_error(runs[-1]["exponents"], runs[-2]["exponents"], omega)
+            change = exponent_distance(runs[-1]["exponents"], runs[-2]["exponents"], omega)
             history.append((N_next, change))
             consistent = _consistent(runs[-2], runs[-1], change, tol)
             # stop when the truncation error is below tol, or below the

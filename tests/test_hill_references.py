@@ -13,7 +13,7 @@ import scipy.special
 
 import hill
 
-from .references import mathieu, random_system, wrapped_error
+from .references import mathieu, meissner, random_system, wrapped_error
 
 ORDERS_Q = [(m, q) for m in range(0, 5) for q in (0.1, 0.5, 1.0, 2.0, 5.0)]
 
@@ -165,10 +165,7 @@ def test_meissner_square_wave_converges_to_exact_product():
     exact = hill.canonical_exponents(np.log(np.linalg.eigvals(Phi).astype(complex)) / (2 * np.pi), omega)
     errors = []
     for Kh in (3, 7, 15, 31):
-        K = {0: [[kbar]]}
-        for j in range(1, Kh + 1, 2):
-            K[j] = ([[dk * 4 / np.pi * (-1) ** ((j - 1) // 2) / j]], [[0.0]])
-        r = hill.analyze(hill.PeriodicSystem.from_fourier(omega, M=[[1.0]], K=K), tol=1e-11)
+        r = hill.analyze(meissner(kbar, dk, Kh, omega), tol=1e-11)
         errors.append(wrapped_error(r.exponents, exact, omega))
     assert all(b < a for a, b in zip(errors, errors[1:])), errors
     # The truncated series converges slowly (REFERENCES.md: about the cube of
