@@ -306,11 +306,12 @@ def test_result_is_immutable_and_self_describing():
 def test_error_estimate_bounds_the_true_error(name):
     # The reported error_estimate is a first-order estimate of the truncation
     # error (plus rounding).  Against converged answers (Hill at a truncation
-    # where the estimate is at rounding level) the actual error may exceed it
-    # by up to a factor 2 (measured on 60 random systems, 246 truncations,
-    # docs/validation.md), when a weak distant resonance is not yet inside the
-    # truncation; a larger excess would mean the estimate is broken.  The
-    # floor 1e-13 is the rounding level of the eigen-decompositions.
+    # where the estimate is at rounding level) the actual error exceeded it
+    # in 1.5% of 269 truncations of 60 random systems (docs/validation.md),
+    # when a weak distant resonance was not yet inside the truncation; from
+    # N = 3 on, these reference systems stay within a factor 2, and a larger
+    # excess would mean the estimate is broken.  The floor 1e-13 is the
+    # rounding level of the eigen-decompositions.
     rng = np.random.default_rng(11)
     systems = {
         "mathieu-q1": mathieu(1.0, 1.0),
