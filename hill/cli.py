@@ -245,6 +245,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--k-max", type=int, default=2, metavar="K", help="largest k of Eq. 28 (default 2)")
     p.add_argument("--no-verify", action="store_true", help="prediction only, no Hill verification")
     p.add_argument("--window", type=float, default=0.05, help="relative detuning window (default 0.05)")
+    p.add_argument("--points", type=int, default=None, metavar="N",
+                   help="Hill samples per detuning window (default 12)")
     p.add_argument("--tol", type=float, default=DEFAULT_TOL,
                    help=f"Hill tolerance (default {DEFAULT_TOL:g})")
     p.add_argument("--strict", action="store_true",
@@ -323,7 +325,7 @@ def _check_common(args) -> None:
     for name in ("tol", "rtol", "window", "xtol"):
         if getattr(args, name, None) is not None:
             _positive(getattr(args, name), option(name))
-    for name in ("harmonics", "steps", "jobs", "k_max"):
+    for name in ("harmonics", "steps", "jobs", "k_max", "points"):
         if getattr(args, name, None) is not None:
             _positive(getattr(args, name), option(name), integer=True)
 
@@ -722,6 +724,8 @@ def _run_table(args, out) -> int:
         kw = {"window": args.window, "tol": args.tol}
         if r.count is not None:
             kw["scan_points"] = r.count
+        if args.points is not None:
+            kw["points"] = args.points
         table = table.verify(setup.base, **kw)
         if not args.quiet and "time" in table.info:
             print(f"hill table: {table.info.get('evaluations', '?')} Floquet evaluations, "
@@ -838,10 +842,15 @@ def main(argv=None, out=None) -> int:
     out = out or sys.stdout
     parser = build_parser()
     try:
-        args = parser.parse_args(argv)
+        args, extra = parser.parse_known_args(argv)
     except SystemExit as exc:  # argparse: --help, --version or a usage error
         return int(exc.code or 0)
     command = args.command
+    if extra:
+        word = "option" if extra[0].startswith("-") else "argument"
+        print(f"hill {command}: error: unknown {word} {extra[0]!r} (see hill {command} --help)",
+              file=sys.stderr)
+        return 2
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
@@ -861,7 +870,10 @@ def main(argv=None, out=None) -> int:
             sys.stdout = open(os.devnull, "w")
         return 0
     except (CliError, ValueError, OSError) as exc:
-        text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        if isinstance(exc, OSError) and exc.filename is not None:
+            text = f"{exc.strerror or type(exc).__name__}: {exc.filename}"
+        else:
+            text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         print(f"hill {command}: error: {text}", file=sys.stderr)
         return EXIT_USER_ERROR
     except KeyboardInterrupt:

@@ -258,7 +258,8 @@ def driveline_setup(args, *, max_axes: int = 0, strict: bool = False) -> Driveli
     axes = {k: v for k, v in given.items() if isinstance(v, Range)}
     fixed = {k: v for k, v in given.items() if not isinstance(v, Range)}
     if len(axes) > max_axes:
-        raise CliError(f"give at most {max_axes} ranges; got {', '.join(option(k) for k in axes)}")
+        allowed = "no ranges" if max_axes == 0 else "one range" if max_axes == 1 else f"at most {max_axes} ranges"
+        raise CliError(f"this subcommand takes {allowed}; got ranges for {', '.join(option(k) for k in axes)}")
     for name in axes:
         if name not in SWEEPABLE:
             hint = " (sweep --tau-frac instead)" if name == "tau" else ""
