@@ -12,6 +12,8 @@ from . import models
 from .models import Driveline, ValidityWarning
 from . import examples, resonance
 from .forced import ForcedResponse, ResonanceWarning, driveline_forced_response, forced_response
+from .chart import StabilityChart, driveline_factory, stability_chart
+from .trace import Boundary, trace_boundaries
 
 __all__ = [
     "PeriodicSystem",
@@ -30,5 +32,10 @@ __all__ = [
     "driveline_forced_response",
     "ForcedResponse",
     "ResonanceWarning",
+    "stability_chart",
+    "StabilityChart",
+    "driveline_factory",
+    "trace_boundaries",
+    "Boundary",
 ]
 __version__ = "0.1.0"
