@@ -15,7 +15,6 @@ tolerance is *failed*: its reason is kept, and it is never stable.
 
 from __future__ import annotations
 
-import ctypes
 import hashlib
 import json
 import os
@@ -164,25 +163,15 @@ def evaluate_point(factory, x: float, y: float, method: str = "hill", tol: float
 # ------------------------------------------------------------ BLAS threads
 _BLAS_LIMITED = False
 
-#: Symbols that set the OpenBLAS thread count, in the builds numpy ships.
-_OPENBLAS_SETTERS = (
-    "scipy_openblas_set_num_threads64_",
-    "scipy_openblas_set_num_threads",
-    "openblas_set_num_threads64_",
-    "openblas_set_num_threads",
-)
-
 
 def limit_blas_threads(n: int = 1) -> bool:
-    """Set the thread count of every loaded OpenBLAS to ``n``, once per process.
+    """Limit every loaded BLAS library of this process to ``n`` threads, once.
 
     Environment variables such as ``OPENBLAS_NUM_THREADS`` are read only when
-    OpenBLAS loads, which in a worker process has already happened (numpy is
-    imported by the parent, or by unpickling the task).  Instead the loaded
-    libraries are found in ``/proc/self/maps`` and their
-    ``openblas_set_num_threads`` entry point is called through ctypes.  Linux
-    and OpenBLAS only; elsewhere it does nothing and returns False (set the
-    environment variables before starting Python instead).
+    the library loads, which in a worker process has already happened (numpy
+    is imported by the parent, or by unpickling the task); ``threadpoolctl``
+    sets the running libraries instead.  Each worker of a parallel sweep uses
+    one thread, so the workers do not oversubscribe the cores.
 
     Parameters
     ----------
@@ -192,31 +181,19 @@ def limit_blas_threads(n: int = 1) -> bool:
     Returns
     -------
     bool
-        Whether at least one library was limited (also True if this process
-        was limited before).
+        Whether a BLAS library was found and limited (also True if this
+        process was limited before).
     """
     global _BLAS_LIMITED
     if _BLAS_LIMITED:
         return True
-    try:
-        with open("/proc/self/maps") as fh:
-            paths = {line.split()[-1] for line in fh if "openblas" in line.lower() and "/" in line}
-    except OSError:
-        return False
-    done = False
-    for path in sorted(paths):
-        try:
-            lib = ctypes.CDLL(path)
-        except OSError:
-            continue
-        for name in _OPENBLAS_SETTERS:
-            setter = getattr(lib, name, None)
-            if setter is not None:
-                setter(ctypes.c_int(n))
-                done = True
-                break
-    _BLAS_LIMITED = done
-    return done
+    from threadpoolctl import threadpool_limits
+
+    import scipy.linalg  # noqa: F401  (load scipy's BLAS too before limiting)
+
+    limits = threadpool_limits(limits=n, user_api="blas")
+    _BLAS_LIMITED = bool(limits.get_original_num_threads())
+    return _BLAS_LIMITED
 
 
 # ---------------------------------------------------------------- executors
