@@ -26,6 +26,7 @@ import json
 import math
 import os
 import sys
+import textwrap
 import time
 import warnings
 
@@ -58,8 +59,12 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
+#: Width of the help text (fixed, so that the help and docs/cli.md do not depend on the terminal).
+HELP_WIDTH = 96
+
+
 def _formatter(prog):
-    return argparse.RawDescriptionHelpFormatter(prog, max_help_position=30, width=100)
+    return argparse.RawDescriptionHelpFormatter(prog, max_help_position=30, width=HELP_WIDTH)
 
 
 EXAMPLES = {
@@ -199,8 +204,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub.required = True
 
     def add(name, help_, description):
-        return sub.add_parser(name, help=help_, description=description, epilog=EXAMPLES[name],
-                              formatter_class=_formatter)
+        return sub.add_parser(name, help=help_, description=textwrap.fill(description, HELP_WIDTH),
+                              epilog=EXAMPLES[name], formatter_class=_formatter)
 
     p = add("point", "Floquet exponents at one parameter set, Hill and monodromy side by side",
             "Floquet exponents, multipliers and stability verdict of the driveline at one speed "
