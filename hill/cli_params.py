@@ -174,7 +174,8 @@ class DrivelineSetup:
         """Every parameter in CLI names, with the model's derived values."""
         b = self.base
         out = {"eps": b.eps, "xi_v": b.xi_v, "mu": b.mu, "c_d": b.c_d,
-               "delta_deg": math.degrees(b.delta), "gamma_deg": math.degrees(b.gamma),
+               # + 0.0 turns -0.0 (gamma = -delta at zero offset) into 0.0
+               "delta_deg": math.degrees(b.delta) + 0.0, "gamma_deg": math.degrees(b.gamma) + 0.0,
                "tau": b.tau, "tau_frac": b.tau_fraction, "tau_max": b.tau_max}
         if self.f0 is not None:
             out["f0"] = self.f0
