@@ -82,7 +82,7 @@ def _solve(system: PeriodicSystem, N: int):
     dist = np.abs(spec.eigenvalues[None, :] - raw[:, None])
     dist[np.arange(raw.size), sel.index] = np.inf
     gap = dist.min(axis=1)
-    valid = np.isfinite(dlam) & (np.abs(dlam) < PERTURBATIVE_FRACTION * gap)
+    valid = np.isfinite(dlam) & (np.abs(dlam) <= PERTURBATIVE_FRACTION * gap)
     corrected = raw + np.where(valid, dlam, 0)
     lam = canonical_exponents(corrected, system.omega)
     shift = np.round((corrected.imag - lam.imag) / system.omega).astype(int)

@@ -347,3 +347,14 @@ def test_floquet_reference_confirms_driveline_like_estimate():
             warnings.simplefilter("ignore", hill.ConvergenceWarning)
             r = hill.analyze(s, harmonics=N)
         assert wrapped_error(r.exponents, ref, s.omega) <= max(2 * r.error_estimate, 1e-10)
+
+
+def test_constant_coefficients_with_repeated_eigenvalues_converge():
+    # An isotropic oscillator pair has exactly repeated exponents (zero gap);
+    # every truncation of a constant system is exact, so the result must be
+    # converged with a rounding-level estimate, not an infinite one.
+    s = hill.PeriodicSystem.from_fourier(1.0, M=np.eye(2), C=0.01 * np.eye(2), K=np.diag([2.0, 2.0]))
+    r = hill.analyze(s)
+    assert r.converged and r.error_estimate < 1e-12
+    lam = np.linalg.eigvals(np.array([[0.0, 1.0], [-2.0, -0.01]]))
+    assert wrapped_error(r.exponents, np.concatenate([lam, lam]), 1.0) < 1e-12
