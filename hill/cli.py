@@ -195,7 +195,8 @@ def build_parser() -> argparse.ArgumentParser:
     argparse.ArgumentParser
     """
     top = _Parser(prog="hill", formatter_class=_formatter,
-                  description=__doc__.split("\n\n")[0].strip() + "\n\n" + __doc__.split("\n\n")[1],
+                  description="Floquet stability of linear time-periodic systems by Hill's method, "
+                              "with the segmented U-joint driveline of DeSmidt et al. as a model.",
                   epilog="Run 'hill SUBCOMMAND --help' for the options and a worked example of each.")
     from . import __version__
 
