@@ -233,13 +233,20 @@ def _hill_spectrum(system: PeriodicSystem, N: int) -> HillSpectrum:
             P0, B, real = P0r, Br, True
     solver = "eig-real" if real else "eig-complex"
     lu = None
+    rows = None
     if B is not None:
-        lu = scipy.linalg.lu_factor(B)
-        anorm = float(np.abs(B).sum(axis=0).max())
+        # B = [[I, 0], [0, M]] in every harmonic block: only the velocity rows
+        # need the solve, with the block-Toeplitz matrix of M alone
+        n = system.n
+        rows = (np.arange(K)[:, None] * s + n + np.arange(n)[None, :]).ravel()
+        Bm = B[np.ix_(rows, rows)]
+        lu = scipy.linalg.lu_factor(Bm)
+        anorm = float(np.abs(Bm).sum(axis=0).max())
         gecon = scipy.linalg.lapack.dgecon if real else scipy.linalg.lapack.zgecon
         rcond, _ = gecon(lu[0], anorm, norm="1")
         if rcond * PENCIL_LU_MAX_CONDITION >= 1.0:
-            H = scipy.linalg.lu_solve(lu, P0)
+            H = P0.copy()
+            H[rows] = scipy.linalg.lu_solve(lu, P0[rows])
             solver = "lu-" + solver
         else:
             lam, W, V = scipy.linalg.eig(P0, B, left=True, right=True)
@@ -247,22 +254,24 @@ def _hill_spectrum(system: PeriodicSystem, N: int) -> HillSpectrum:
             return _spectrum(lam[ok], V[:, ok], W[:, ok], T if real else None, N, s, "qz")
     else:
         H = P0
-    lam, W, V = scipy.linalg.eig(H, left=True, right=True, check_finite=False)
-    return _spectrum(lam, V, W, T if real else None, N, s, solver, lu)
+    lam, W, V = scipy.linalg.eig(H, left=True, right=True, check_finite=False, overwrite_a=True)
+    return _spectrum(lam, V, W, T if real else None, N, s, solver, lu, rows)
 
 
-def _spectrum(lam, V, W, T, N, s, solver, lu=None) -> HillSpectrum:
+def _spectrum(lam, V, W, T, N, s, solver, lu=None, rows=None) -> HillSpectrum:
     K = 2 * N + 1
     if T is not None:
         V = _kron_left(T, V.astype(complex), s)
 
     def left(index):
-        Wi = W[:, index]
+        Wi = W[:, index].astype(complex)
         if lu is not None:
-            # left eigenvectors of B^-1 P0 are u; those of the pencil are B^-H u
+            # left eigenvectors of B^-1 P0 are u; those of the pencil are
+            # B^-H u, which changes only the velocity rows
             trans = 2 if np.iscomplexobj(lu[0]) else 1
-            Wi = scipy.linalg.lu_solve(lu, Wi.real, trans=trans) + 1j * scipy.linalg.lu_solve(
-                lu, Wi.imag, trans=trans
+            u = Wi[rows]
+            Wi[rows] = scipy.linalg.lu_solve(lu, u.real, trans=trans) + 1j * scipy.linalg.lu_solve(
+                lu, u.imag, trans=trans
             )
         if T is not None:
             Wi = _kron_left(T, Wi.astype(complex), s)
