@@ -169,7 +169,28 @@ class StabilityChart:
         return {tuple(int(i) for i in idx): r for idx, r in zip(self.failure_index, self.failure_reason)}
 
     def crossing_name(self, iy: int, ix: int) -> str:
-        """Crossing type of one cell: ``"+1"``, ``"-1"``, ``"complex"`` or ``"failed"``."""
+        """Crossing type of one cell: ``"+1"``, ``"-1"``, ``"complex"`` or ``"failed"``.
+
+        Parameters
+        ----------
+        iy : int
+            Row index, into ``y`` (arrays are indexed ``[iy, ix]``).
+        ix : int
+            Column index, into ``x``.  Both follow NumPy indexing, so
+            negative indices count from the end.
+
+        Returns
+        -------
+        str
+            The entry of :data:`CROSSINGS` that ``crossing[iy, ix]`` indexes
+            (the type of the dominant Floquet multiplier), or ``"failed"``
+            where the point failed.
+
+        Raises
+        ------
+        IndexError
+            If an index is out of range for ``shape``.
+        """
         code = int(self.crossing[iy, ix])
         return "failed" if code == FAILED else CROSSINGS[code]
 
@@ -178,7 +199,30 @@ class StabilityChart:
         return float(self.unstable.mean())
 
     def plot(self, ax=None, **kwargs):
-        """Draw the chart; see :func:`hill.plotting.plot_chart`."""
+        """Draw the chart; see :func:`hill.plotting.plot_chart`.
+
+        Shades the unstable cells (and, separately, the failed ones) with
+        ``x`` on the horizontal axis.  Needs matplotlib.
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes, optional
+            Axes to draw into; default: a new figure's axes.
+        **kwargs
+            Forwarded to :func:`hill.plotting.plot_chart`: ``boundaries``
+            (sequence of :class:`hill.trace.Boundary`, drawn over the
+            shading), ``resonances`` (:class:`hill.resonance.ResonanceTable`
+            or sequence of ``(f0, label)``, marked on the horizontal axis),
+            ``color`` (fill of unstable cells), ``alpha`` (opacity of the
+            fill), ``title``, ``label`` (legend entry of the fill, default
+            ``"unstable"``) and ``outline`` (colour of an outline of the
+            unstable cells).
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+            The axes drawn into.
+        """
         from . import plotting
 
         return plotting.plot_chart(self, ax=ax, **kwargs)
@@ -240,6 +284,20 @@ class StabilityChart:
 
         Timings (``timings`` and ``seconds``) are not compared: they describe
         the run, not the chart.
+
+        Parameters
+        ----------
+        other : StabilityChart
+            The chart to compare with; any other object compares unequal.
+
+        Returns
+        -------
+        bool
+            True if every array except ``seconds`` has the same shape, dtype
+            and bytes (so NaNs compare equal), and ``x_name``, ``y_name``,
+            ``method``, ``failure_reason``, ``fixed`` and ``settings`` are
+            equal (the mappings compared as sorted JSON); False otherwise,
+            including when ``other`` is not a :class:`StabilityChart`.
         """
         if not isinstance(other, StabilityChart):
             return False
@@ -397,10 +455,33 @@ class DrivelineFactory:
     def model(self, x: float, y: float):
         """The :class:`~hill.models.Driveline` at ``(x, y)`` and the speed ``f0``.
 
+        The axis values and the fixed ``settings`` are applied to the base
+        ``driveline``: ``offset_deg`` sets ``delta = radians(offset_deg)``
+        and ``gamma = -delta``; ``delta_deg`` and ``gamma_deg`` set one
+        angle each; ``r_d`` sets ``c_d = r_d * xi_v``; ``tau_frac`` sets
+        ``tau = tau_frac * tau_max`` (after the other changes).  The model's
+        :class:`~hill.models.driveline.ValidityWarning` is suppressed here.
+
+        Parameters
+        ----------
+        x : float
+            Value of the horizontal-axis parameter ``self.x`` (in the units
+            of :data:`DRIVELINE_PARAMETERS`, angles in degrees).
+        y : float
+            Value of the vertical-axis parameter ``self.y``.
+
         Returns
         -------
         driveline : hill.models.Driveline
+            The base model with the changes applied.
         f0 : float
+            ND shaft speed, from an axis or from ``settings``.
+
+        Raises
+        ------
+        ValueError
+            If the changed parameters are invalid for
+            :class:`~hill.models.Driveline` (e.g. a negative ``c_d``).
         """
         values = dict(self.settings)
         values[self.x] = float(x)

@@ -384,7 +384,26 @@ class PeriodicSystem:
         return complex(-np.trace(np.linalg.solve(Ms, Cs), axis1=1, axis2=2).mean())
 
     def bandwidth_of(self, name: str) -> int:
-        """Highest harmonic of one coefficient (its centre index)."""
+        """Highest harmonic of one coefficient (its centre index).
+
+        Parameters
+        ----------
+        name : {"M", "C", "K", "A"}
+            Which coefficient: ``"M"``, ``"C"`` or ``"K"`` of a second-order
+            system, ``"A"`` of a first-order one.
+
+        Returns
+        -------
+        int
+            ``H`` of that coefficient's ``(2H+1, n, n)`` array, so that
+            ``coefficients[name][H]`` is its mean term; it can be smaller
+            than :attr:`bandwidth`, the largest over all coefficients.
+
+        Raises
+        ------
+        KeyError
+            If the system has no such coefficient.
+        """
         return (self.coefficients[name].shape[0] - 1) // 2
 
     def shifted(self, t0: float) -> "PeriodicSystem":

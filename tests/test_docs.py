@@ -45,33 +45,8 @@ PUBLIC_MODULES = (hill, floquet_ref, hill.resonance, hill.chart, hill.trace, hil
 
 #: Public parameters known to be undocumented, in modules this test does not
 #: own; each entry must still be undocumented (so the list only shrinks) and
-#: is reported to the module's authors (as of this commit: methods of the chart,
-#: resonance-table, trace and driveline modules).
+#: is reported to the module's authors (as of this commit: the trace module).
 KNOWN_UNDOCUMENTED = frozenset({
-    "hill.chart.DrivelineFactory.model(x)",
-    "hill.chart.DrivelineFactory.model(y)",
-    "hill.chart.StabilityChart.crossing_name(ix)",
-    "hill.chart.StabilityChart.crossing_name(iy)",
-    "hill.chart.StabilityChart.plot(ax)",
-    "hill.chart.StabilityChart.plot(kwargs)",
-    "hill.chart.StabilityChart.same_as(other)",
-    "hill.models.driveline.Driveline.campbell(f0_values)",
-    "hill.models.driveline.Driveline.nominal_modes(f0)",
-    "hill.models.driveline.Driveline.nominal_ss(f0)",
-    "hill.models.driveline.Driveline.whirl_speeds(kwargs)",
-    "hill.resonance.table.ResonanceRow.record(verified)",
-    "hill.resonance.table.ResonanceTable.find(formula)",
-    "hill.resonance.table.ResonanceTable.from_csv(kwargs)",
-    "hill.resonance.table.ResonanceTable.from_csv(text)",
-    "hill.resonance.table.ResonanceTable.from_records(kwargs)",
-    "hill.resonance.table.ResonanceTable.from_records(records)",
-    "hill.resonance.table.ResonanceTable.near(f0)",
-    "hill.resonance.table.ResonanceTable.records_from_csv(text)",
-    "hill.resonance.table.ResonanceTable.select(families)",
-    "hill.resonance.table.ResonanceTable.select(kind)",
-    "hill.resonance.table.ResonanceTable.verify(kwargs)",
-    "hill.resonance.table.ResonanceTable.verify(model)",
-    "hill.system.PeriodicSystem.bandwidth_of(name)",
     "hill.trace.Boundary.with_label(label)",
     "hill.trace.BoundaryList(boundaries)",
     "hill.trace.BoundaryList(evaluations)",

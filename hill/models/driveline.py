@@ -747,21 +747,112 @@ class Driveline:
 
     # ------------------------------------------------------- nominal analysis
     def nominal_ss(self, f0: float):
-        """Eq. 18a as a ``control.StateSpace``; see :func:`hill.models.nominal.nominal_ss`."""
+        """Eq. 18a as a ``control.StateSpace``; see :func:`hill.models.nominal.nominal_ss`.
+
+        The nominal system drops misalignment and load torque (the
+        matrices of :meth:`nominal_matrices`).
+
+        Parameters
+        ----------
+        f0 : float
+            ND shaft speed (> 0).
+
+        Returns
+        -------
+        control.StateSpace
+            State ``x = [eta, eta']`` (18 states), input the generalised
+            modal forces (9, entering as ``M eta'' + ... = u``), output
+            ``eta`` (9).
+
+        Raises
+        ------
+        ValueError
+            If ``f0`` is not a positive finite number.
+        """
         from . import nominal
         return nominal.nominal_ss(self, f0)
 
     def nominal_modes(self, f0: float):
-        """Nominal modes at ``f0``; see :func:`hill.models.nominal.nominal_modes`."""
+        """Nominal modes at ``f0``; see :func:`hill.models.nominal.nominal_modes`.
+
+        Natural frequencies and damping ratios (from ``control.damp`` of
+        :meth:`nominal_ss`) of the nominal system, one mode per conjugate
+        pole pair, labelled by family and whirl direction.
+
+        Parameters
+        ----------
+        f0 : float
+            ND shaft speed (> 0).
+
+        Returns
+        -------
+        hill.models.nominal.NominalModes
+            Poles with ``Im >= 0``, sorted by natural frequency, with their
+            ``wn``, ``zeta``, ``family`` and ``whirl``.
+
+        Raises
+        ------
+        ValueError
+            If ``f0`` is not a positive finite number.
+        """
         from . import nominal
         return nominal.nominal_modes(self, f0)
 
     def whirl_speeds(self, **kwargs):
-        """Nominal whirl speeds ``(f_w1, f_w2, f_w)``; see :func:`hill.models.nominal.whirl_speeds`."""
+        """Nominal whirl speeds ``(f_w1, f_w2, f_w)``; see :func:`hill.models.nominal.whirl_speeds`.
+
+        The i-th whirl speed is the first ``f0`` at which a pole of the i-th
+        bending family of the nominal system gets a positive real part
+        (Sec. 4.1, Eq. 24), found by bracketing and ``brentq``.  Only the
+        nominal matrices are used, so misalignment and torque are ignored.
+
+        Parameters
+        ----------
+        **kwargs
+            Forwarded to :func:`hill.models.nominal.whirl_speeds`; its only
+            option is ``f0_max`` (float, default
+            ``hill.models.nominal.F0_SEARCH_MAX`` = 1e4), the highest speed
+            searched.
+
+        Returns
+        -------
+        hill.models.nominal.WhirlSpeeds
+            Unpacks as ``(f_w1, f_w2, f_w)``; a speed is inf if the family
+            stays stable up to ``f0_max`` (always so when ``xi_v = 0``).
+
+        Raises
+        ------
+        ValueError
+            If ``f0_max`` is not a positive finite number.
+        TypeError
+            On an unknown keyword argument.
+        """
         from . import nominal
         return nominal.whirl_speeds(self, **kwargs)
 
     def campbell(self, f0_values):
-        """Campbell-diagram data; see :func:`hill.models.nominal.campbell`."""
+        """Campbell-diagram data; see :func:`hill.models.nominal.campbell`.
+
+        Damped frequencies and real parts of the nominal poles against the
+        shaft speed, grouped into labelled branches.
+
+        Parameters
+        ----------
+        f0_values : array_like of float, shape (p,)
+            Positive ND shaft speeds (a scalar counts as one speed).
+
+        Returns
+        -------
+        hill.models.nominal.Campbell
+            ``frequency`` and ``growth`` of shape ``(p, b)``, one column per
+            branch, with the branch labels ``family`` and ``whirl``.
+
+        Raises
+        ------
+        ValueError
+            If ``f0_values`` is empty or not 1-D, a speed is not positive and
+            finite, or the mode labels change in number along the sweep
+            (e.g. an overdamped mode appears).
+        """
         from . import nominal
         return nominal.campbell(self, f0_values)

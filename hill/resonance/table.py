@@ -133,7 +133,28 @@ class ResonanceRow:
     verification: Verification | None = None
 
     def record(self, verified: bool) -> dict[str, Any]:
-        """The row as a flat dict (see :meth:`ResonanceTable.to_records`)."""
+        """The row as a flat dict (see :meth:`ResonanceTable.to_records`).
+
+        Parameters
+        ----------
+        verified : bool
+            Also write the :data:`VERIFIED_KEYS` from ``verification``
+            (which must then be set); otherwise only the
+            :data:`PREDICTED_KEYS`.
+
+        Returns
+        -------
+        dict of str to str, int, float, bool or None
+            ``kind`` as its value string; list-valued fields (``modes``,
+            ``participation``, ``shares``, ``intervals``) joined with
+            ``";"``, shares written ``name=share`` (four decimals) and
+            intervals ``lo:hi``.
+
+        Raises
+        ------
+        AttributeError
+            If ``verified`` is true but the row has no verification.
+        """
         rec = {
             "f0": self.f0, "formula": self.formula, "kind": self.kind.value,
             "families": self.families, "order": self.order,
@@ -206,6 +227,17 @@ class ResonanceTable:
     def find(self, formula: str) -> ResonanceRow:
         """The row with this formula text.
 
+        Parameters
+        ----------
+        formula : str
+            The formula exactly as in :attr:`ResonanceRow.formula`, e.g.
+            ``"(f_phi+f1)/2"``.
+
+        Returns
+        -------
+        ResonanceRow
+            The first such row in table order (by ``f0``).
+
         Raises
         ------
         KeyError
@@ -217,13 +249,52 @@ class ResonanceTable:
         raise KeyError(f"no row with formula {formula!r}; have {[r.formula for r in self.rows]}")
 
     def near(self, f0: float) -> ResonanceRow:
-        """The row whose ``f0`` is nearest to the given value."""
+        """The row whose ``f0`` is nearest to the given value.
+
+        Parameters
+        ----------
+        f0 : float
+            Parameter value to look near.
+
+        Returns
+        -------
+        ResonanceRow
+            The row minimising ``abs(row.f0 - f0)``; on a tie, the first in
+            table order.
+
+        Raises
+        ------
+        KeyError
+            If the table is empty.
+        """
         if not self.rows:
             raise KeyError("empty table")
         return min(self.rows, key=lambda r: abs(r.f0 - f0))
 
     def select(self, *, kind=None, families=None) -> "ResonanceTable":
-        """A table with only the rows of this kind and/or families."""
+        """A table with only the rows of this kind and/or families.
+
+        Both filters apply together; the other fields (``modes``,
+        ``f0_range``, ``info``, ...) are kept.
+
+        Parameters
+        ----------
+        kind : Kind, str or iterable of Kind or str, optional
+            Kind(s) to keep, e.g. ``"sum"`` or ``[Kind.SUM, Kind.DIFFERENCE]``;
+            default: every kind.
+        families : str or iterable of str, optional
+            Pair label(s) to keep, e.g. ``"torsion-bending"``; default: every
+            family.
+
+        Returns
+        -------
+        ResonanceTable
+
+        Raises
+        ------
+        ValueError
+            If a kind is not a :class:`Kind` value.
+        """
         kinds = None if kind is None else {Kind(k) for k in ([kind] if isinstance(kind, (str, Kind)) else kind)}
         fams = None if families is None else ({families} if isinstance(families, str) else set(families))
         keep = [r for r in self.rows
@@ -232,7 +303,42 @@ class ResonanceTable:
 
     # ------------------------------------------------------------ verification
     def verify(self, model, **kwargs) -> "ResonanceTable":
-        """Probe every zone with Hill's method; see :func:`hill.resonance.verify.verify`."""
+        """Probe every zone with Hill's method; see :func:`hill.resonance.verify.verify`.
+
+        Parameters
+        ----------
+        model : object with ``.system(f0)``, or callable
+            The system family: a :class:`hill.models.Driveline` (with the
+            misalignment, torque and damping to test) or any callable
+            ``f0 -> PeriodicSystem``.
+        **kwargs
+            Forwarded to :func:`hill.resonance.verify.verify`, all optional:
+            ``window`` (relative half-width of each detuning window, default
+            0.05), ``points`` (samples per window, default 12),
+            ``scan_points`` (samples of a coarse scan of ``f0_range``,
+            default 40, 0 for none), ``tol`` (tolerance of
+            :func:`hill.analyze`, default 1e-8), ``harmonics`` (None, an int
+            or ``"adaptive"``), ``xtol`` (relative tolerance of the
+            boundaries, default 1e-9), ``refine`` (search a window with no
+            unstable sample for its largest growth rate, default True) and
+            ``nominal`` (callable ``f0 -> (M, C, K)`` for the whirl test;
+            default ``model.nominal_matrices`` if it exists).
+
+        Returns
+        -------
+        ResonanceTable
+            Same predicted rows, each with a :class:`Verification`, plus
+            ``whirl`` and ``unpredicted`` rows; ``info`` records the
+            settings, the number of Floquet evaluations and the time.
+
+        Raises
+        ------
+        ValueError
+            On a bad window, number of points or tolerance.
+        TypeError
+            If ``model`` has no ``system`` method and is not callable, or on
+            an unknown keyword argument.
+        """
         from .verify import verify
 
         return verify(self, model, **kwargs)
@@ -267,7 +373,27 @@ class ResonanceTable:
 
     @staticmethod
     def records_from_csv(text: str) -> list[dict[str, Any]]:
-        """Records read back from :meth:`to_csv` text (equal to ``to_records()``)."""
+        """Records read back from :meth:`to_csv` text (equal to ``to_records()``).
+
+        Parameters
+        ----------
+        text : str
+            CSV text with a header row, as written by :meth:`to_csv`.
+
+        Returns
+        -------
+        list of dict
+            One dict per data row, keyed by the header; numeric and boolean
+            columns are parsed back (empty cells to None), the others stay
+            strings.
+
+        Raises
+        ------
+        ValueError
+            If a numeric cell cannot be parsed.
+        KeyError
+            If a boolean cell is not ``True``, ``False`` or empty.
+        """
         reader = csv.DictReader(io.StringIO(text))
         return [{k: _parse(k, v) for k, v in row.items()} for row in reader]
 
@@ -277,12 +403,56 @@ class ResonanceTable:
 
         Modes and settings are not in the CSV; pass them as keyword
         arguments (``modes=..., f0_range=...``) if needed.
+
+        Parameters
+        ----------
+        text : str
+            CSV text as written by :meth:`to_csv`.
+        **kwargs
+            Forwarded through :meth:`from_records` to the
+            :class:`ResonanceTable` constructor: ``modes``, ``f0_range``,
+            ``k_max``, ``modulation`` and ``info``.
+
+        Returns
+        -------
+        ResonanceTable
+            Rows equal to those written; verified if the CSV has the
+            verification columns.
+
+        Raises
+        ------
+        ValueError, KeyError
+            If the text is not a table written by :meth:`to_csv`.
         """
         return cls.from_records(cls.records_from_csv(text), **kwargs)
 
     @classmethod
     def from_records(cls, records, **kwargs) -> "ResonanceTable":
-        """Rebuild a table from :meth:`to_records` output."""
+        """Rebuild a table from :meth:`to_records` output.
+
+        Parameters
+        ----------
+        records : iterable of dict
+            Records as from :meth:`to_records` or :meth:`records_from_csv`;
+            a record with an ``"unstable"`` key also rebuilds the row's
+            :class:`Verification`.
+        **kwargs
+            Forwarded to the :class:`ResonanceTable` constructor: ``modes``,
+            ``f0_range``, ``k_max``, ``modulation`` and ``info`` (not in the
+            records).
+
+        Returns
+        -------
+        ResonanceTable
+
+        Raises
+        ------
+        KeyError
+            If a record lacks a key.
+        ValueError
+            If a ``kind`` is not a :class:`Kind` value, or a list field is
+            malformed.
+        """
         rows = []
         for rec in records:
             ver = None
