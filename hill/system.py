@@ -401,10 +401,10 @@ class PeriodicSystem:
 
         Raises
         ------
-        KeyError
+        ValueError
             If the system has no such coefficient.
         """
-        return (self.coefficients[name].shape[0] - 1) // 2
+        return (self.fourier(name).shape[0] - 1) // 2
 
     def shifted(self, t0: float) -> "PeriodicSystem":
         """The same system with its time origin moved: coefficients ``X(t + t0)``.
