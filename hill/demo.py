@@ -1,11 +1,20 @@
-"""The main job: the paper's driveline at a few speeds, Hill and monodromy side by side.
+"""The main job: the paper's driveline, Hill and monodromy side by side, and its Fig. 4(d).
 
-Run with ``python3 dev.py demo`` (or ``python -m hill.demo`` inside the
-environment).  Prints, for the paper's default driveline with 5 degrees of
-offset misalignment and c_d = 0.004 (the setting of the paper's Fig. 4(d)),
-the growth rate and verdict at the predicted resonance speeds and between
-them, by Hill's method and by the time-domain monodromy matrix, with their
-timings and agreement.
+Run with ``python3 dev.py demo`` (or ``python -m hill.demo [OUTDIR]`` inside
+the environment).  For the paper's driveline with c_d = 0.004 (the setting of
+its Fig. 4(d)) it
+
+1. prints the growth rate and verdict at the predicted resonance speeds and
+   between them (5 degrees of offset misalignment), by Hill's method and by
+   the time-domain monodromy matrix, with their timings and agreement;
+2. prints the Eq. 28 resonance table (candidate speeds, kind, families) and
+   writes it to ``OUTDIR/resonances.md``;
+3. computes the Fig. 4(d) chart (shaft speed 0.05..4 against offset
+   misalignment 0..10 degrees) on a coarse grid with both cores and writes it,
+   with the predicted resonance speeds marked and labelled, to
+   ``OUTDIR/fig4d.png`` (data in ``OUTDIR/fig4d.npz``).
+
+``OUTDIR`` defaults to ``out``.
 """
 
 from __future__ import annotations
@@ -13,6 +22,9 @@ from __future__ import annotations
 import sys
 import time
 import warnings
+from pathlib import Path
+
+import numpy as np
 
 from .models import Driveline
 from .solver import analyze
@@ -21,6 +33,10 @@ from .solver import analyze
 #: (f_phi + f1)/2, the bending-bending zone near f1, a point between zones,
 #: and the second torsion-bending zone (f_phi + f2)/2.
 SPEEDS = (0.3, 0.5625, 1.0, 1.5, 2.0625)
+
+#: Grid of the demo's Fig. 4(d) chart: speeds x misalignments (about a
+#: minute on two cores).
+CHART_GRID = (80, 11)
 
 
 def run(driveline: Driveline, speeds=SPEEDS, out=sys.stdout) -> list[dict]:
@@ -71,11 +87,77 @@ def run(driveline: Driveline, speeds=SPEEDS, out=sys.stdout) -> list[dict]:
     return rows
 
 
+def fig4d(out: Path, grid=CHART_GRID, progress: bool = True):
+    """The Fig. 4(d) chart with the predicted resonances, as PNG and .npz.
+
+    Parameters
+    ----------
+    out : pathlib.Path
+        Output folder (created).
+    grid : (int, int)
+        Speeds and misalignment values.
+    progress : bool
+        Progress line on stderr.
+
+    Returns
+    -------
+    (StabilityChart, ResonanceTable)
+    """
+    from . import plotting
+    from .chart import driveline_factory, stability_chart
+    from .models import Driveline
+    from .resonance import predict
+
+    base = Driveline(c_d=0.004)
+    table = predict(base, f0_range=(0.05, 4.0), k_max=2)
+    # marked on the chart: the sum-type zones and first-order principal zones
+    # of distinct families (the paper's Eq. 29 speeds); the table lists all
+    marks = [
+        (row.f0, f"{row.formula}, {row.families}")
+        for row in table.rows
+        if row.kind == "sum" or (row.kind == "principal" and row.order == 1 and row.families != "torsion-torsion")
+    ]
+    chart = stability_chart(
+        driveline_factory(base, x="f0", y="offset_deg"),
+        x=("f0", np.linspace(0.05, 4.0, grid[0])),
+        y=("offset_deg", np.linspace(0.0, 10.0, grid[1])),
+        progress=progress,
+    )
+    out.mkdir(parents=True, exist_ok=True)
+    chart.save(out / "fig4d.npz")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    plotting.plot_chart(chart, ax=ax, resonances=marks,
+                        title="Fig. 4(d): tau = 0, c_d = 0.004 (Hill's method, %d x %d grid)" % grid)
+    fig.tight_layout()
+    fig.savefig(out / "fig4d.png", dpi=120)
+    plt.close(fig)
+    (out / "resonances.md").write_text(table.to_markdown() + "\n")
+    return chart, table
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the main job; returns the process exit code."""
-    run(Driveline.offset(5.0, c_d=0.004))
+    argv = sys.argv[1:] if argv is None else argv
+    out = Path(argv[0]) if argv else Path("out")
+    d = Driveline.offset(5.0, c_d=0.004)
+    run(d)
+    print()
+    t = time.perf_counter()
+    chart, table = fig4d(out)
+    print("Eq. 28 resonance speeds, 0.05 < f0 < 4 (k <= 2):")
+    print(table.to_markdown())
+    print(
+        f"\nFig. 4(d) chart: {chart.evaluations} Floquet evaluations in "
+        f"{time.perf_counter() - t:.0f} s, {chart.unstable_fraction():.1%} of the cells unstable, "
+        f"{int(chart.failed.sum())} failed -> {out / 'fig4d.png'}"
+    )
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1:]))
+    sys.exit(main())
