@@ -7,9 +7,17 @@ cells whose verdict disagrees with the one implied by the traced boundaries
 
 Run::
 
-    .venv/bin/python benchmarks/bench_chart.py            # 400 x 100 grid (hours here)
-    .venv/bin/python benchmarks/bench_chart.py --quick    # 80 x 20 grid
+    .venv/bin/python benchmarks/bench_chart.py            # 400 x 100 grid (~1 h on 2 cores)
+    .venv/bin/python benchmarks/bench_chart.py --quick    # 100 x 25 grid (~3-4 min)
     .venv/bin/python benchmarks/bench_chart.py --trace-only
+    .venv/bin/python benchmarks/bench_chart.py --quick --grid-file grid.npz   # reuse a saved grid
+    .venv/bin/python benchmarks/bench_chart.py --algorithm continuation       # the older tracer
+
+The traced chart's points are checked against the grid's own accuracy:
+``--check K`` traced row roots are bracketed again at tol = 1e-8, 1e-6 of
+the f0 range either side.  Reported CPU seconds are the evaluations' own
+process time, summed over workers: on a loaded machine the wall time is
+inflated, and ``cpu / workers`` is what an idle machine would need.
 
 Not a test: timings depend on the machine and its load.
 """
@@ -34,10 +42,16 @@ C_D = 0.004
 
 #: Grid sizes (nx, ny) of the full and quick runs.
 FULL_GRID = (400, 100)
-QUICK_GRID = (80, 20)
+QUICK_GRID = (100, 25)
 
-#: Coarse scan of the tracer.
+#: Coarse scan of the continuation tracer.
 TRACE_SCAN = (40, 6)
+
+#: Row tracer settings: (scan rows, rows between two scan rows), regular
+#: columns per scan row, and the evaluation tolerance of the tracing.
+TRACE_ROWS = (6, 3)
+TRACE_COLUMNS = 60
+TRACE_TOL = 1e-6
 
 
 def main(argv=None) -> int:
@@ -47,6 +61,13 @@ def main(argv=None) -> int:
     ap.add_argument("--trace-only", action="store_true", help="skip the grid")
     ap.add_argument("--cache", default=None, help="cache directory for the grid (resumable)")
     ap.add_argument("--out", default=None, help="write results (JSON, chart .npz, PNG) with this prefix")
+    ap.add_argument("--grid-file", default=None,
+                    help="load the grid from this .npz if it exists (else compute and save it there)")
+    ap.add_argument("--algorithm", default="rows", choices=("rows", "continuation"))
+    ap.add_argument("--rows", type=int, nargs=2, default=TRACE_ROWS, metavar=("SCAN", "SUB"))
+    ap.add_argument("--columns", type=int, default=TRACE_COLUMNS)
+    ap.add_argument("--tol", type=float, default=TRACE_TOL, help="evaluation tolerance of the tracing")
+    ap.add_argument("--check", type=int, default=20, help="traced roots re-bracketed at tol=1e-8")
     args = ap.parse_args(argv)
 
     factory = driveline_factory(c_d=C_D)
@@ -56,21 +77,43 @@ def main(argv=None) -> int:
     print(f"cores: {os.cpu_count()}; Fig. 4(d): f0 {F0_RANGE}, offset {OFFSET_RANGE} deg, c_d = {C_D}")
 
     t = time.perf_counter()
-    traced = trace_boundaries(factory, F0_RANGE, OFFSET_RANGE, scan=TRACE_SCAN)
+    if args.algorithm == "rows":
+        traced = trace_boundaries(factory, F0_RANGE, OFFSET_RANGE, algorithm="rows", rows=tuple(args.rows),
+                                  columns=args.columns, tol=args.tol)
+    else:
+        traced = trace_boundaries(factory, F0_RANGE, OFFSET_RANGE, scan=TRACE_SCAN, tol=args.tol)
     t_trace = time.perf_counter() - t
-    print(f"traced: {len(traced)} boundaries, {traced.evaluations} evaluations "
-          f"(scan {traced.scan.evaluations}), {t_trace:.1f} s wall "
-          f"(scan {traced.timings['scan']:.1f} s, continuation {traced.timings['trace']:.1f} s)")
+    cpu = traced.timings.get("evaluation_cpu")
+    print(f"traced ({args.algorithm}, tol {args.tol:g}): {len(traced)} boundaries, {traced.evaluations} "
+          f"evaluations (scan {traced.scan.evaluations}), {t_trace:.1f} s wall "
+          f"(scan {traced.timings['scan']:.1f} s, rest {traced.timings['trace']:.1f} s)"
+          + (f", {cpu:.1f} s evaluation CPU = {cpu / traced.timings['workers']:.1f} s per worker "
+             f"(idle-machine estimate)" if cpu else ""))
+    print(f"settings: {traced.settings}")
     for b in traced:
         print(f"  {len(b.points):4d} points  {b.crossing:>7}  ends {b.ends}  "
               f"f0 {b.x.min():.3f}..{b.x.max():.3f}  offset {b.y.min():.2f}..{b.y.max():.2f}  {b.label}")
     result = {"traced_seconds": t_trace, "traced_evaluations": traced.evaluations,
-              "boundaries": len(traced), "grid": [nx, ny]}
+              "traced_cpu": cpu, "boundaries": len(traced), "grid": [nx, ny]}
+    if args.check:
+        worst = _check_points(factory, traced, args.check)
+        print(f"accuracy: {args.check} traced row roots re-bracketed at tol=1e-8 within 1e-6 of the f0 "
+              f"range: {worst[0]} failed; largest |root(tol=1e-8) - traced| bound {worst[1]:.1e}")
+        result["check_failed"] = worst[0]
 
     if not args.trace_only:
         t = time.perf_counter()
-        chart = stability_chart(factory, ("f0", xs), ("offset_deg", ys), cache=args.cache)
-        t_grid = time.perf_counter() - t
+        from hill.chart import StabilityChart
+
+        if args.grid_file and os.path.exists(args.grid_file):
+            chart = StabilityChart.load(args.grid_file)
+            assert chart.shape == (ny, nx), "grid file has another shape"
+            print(f"grid loaded from {args.grid_file} (computed in {chart.timings['wall']:.1f} s)")
+        else:
+            chart = stability_chart(factory, ("f0", xs), ("offset_deg", ys), cache=args.cache)
+            if args.grid_file:
+                chart.save(args.grid_file)
+        t_grid = chart.timings["wall"]
         mask = traced.stable_mask(xs, ys)
         disagree = float((mask != chart.stable).mean())
         print(f"grid: {nx} x {ny} = {chart.evaluations} evaluations, {t_grid:.1f} s wall, "
@@ -96,6 +139,26 @@ def main(argv=None) -> int:
         with open(args.out + ".json", "w") as fh:
             json.dump(result, fh, indent=2)
     return 0
+
+
+def _check_points(factory, traced, k):
+    """Re-bracket ``k`` traced row roots (corrected along f0) with tol = 1e-8."""
+    from hill.result import STABILITY_TOL
+    from hill.sweep import evaluate_point
+
+    rows = [(b, i) for b in traced for i in range(len(b.points)) if b.corrected[i] == 0]
+    rng = np.random.default_rng(0)
+    pick = [rows[i] for i in rng.choice(len(rows), size=min(k, len(rows)), replace=False)]
+    d = 1e-6 * (F0_RANGE[1] - F0_RANGE[0])
+    failed = 0
+    for b, i in pick:
+        x, y = b.points[i]
+        g = []
+        for xx in (x - d, x + d):
+            rec, _, res = evaluate_point(factory, xx, y, "hill", 1e-8, {})
+            g.append(rec[0] - STABILITY_TOL * res.omega)
+        failed += (g[0] > 0) == (g[1] > 0)
+    return failed, d
 
 
 if __name__ == "__main__":

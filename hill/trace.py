@@ -646,6 +646,427 @@ def crossings_parity_mask(boundaries, scan, x, y) -> np.ndarray:
     return stable.reshape(y.size, x.size)
 
 
+# ------------------------------------------------------------ row tracing
+#: Default root tolerance of the row tracer (fraction of the axis range):
+#: 4e-7 in f0 on the driveline chart, inside the claimed 1e-6.
+DEFAULT_ROW_XTOL = 1e-7
+
+#: Default rows of the row tracer: scan rows (full sample) and rows between
+#: two scan rows (sampled only near the predicted roots).
+ROW_SCAN_ROWS = 6
+ROW_SUBROWS = 3
+
+#: Regular sample columns on each scan row.
+ROW_COLUMNS = 60
+
+#: Half-width (fraction of the x range) of the sample pair around a
+#: predicted root on an intermediate row, at least; around a root that has
+#: no counterpart on the scan row below (a zone closing).
+ROW_BRACKET = 3e-4
+ROW_TIP_BRACKET = 2e-3
+
+#: Cost (unit square) of leaving a pair of roots unmatched between two rows.
+ROW_PAIR_COST = 0.08
+
+#: Largest chord (unit square, along x) between two matched roots of
+#: neighbouring rows before the segment is refined by column solves.
+ROW_CHORD = 0.02
+
+
+class _RowProbe:
+    """Indicator along lines of a factory, with a memo; lives in a worker."""
+
+    def __init__(self, factory, method, tol, options):
+        from .sweep import limit_blas_threads
+
+        limit_blas_threads(1)
+        self.factory, self.method, self.tol, self.options = factory, method, tol, options
+        self.memo = {}
+        self.evaluations = 0
+        self.unconverged = 0
+        self.cpu = 0.0
+
+    def __call__(self, x, y):
+        key = (float(x), float(y))
+        hit = self.memo.get(key)
+        if hit is not None:
+            return hit
+        c0 = time.process_time()
+        record, reason, result = evaluate_point(self.factory, key[0], key[1], self.method, self.tol, self.options)
+        self.cpu += time.process_time() - c0
+        self.evaluations += 1
+        if result is None:
+            value = (math.nan, FAILED, math.nan, record)
+        else:
+            growth, _, code, theta, _, _, _, failed = record
+            if failed:
+                self.unconverged += 1
+                code = CROSSINGS.index(result.crossing)
+            value = (growth - STABILITY_TOL * result.omega, code, abs(theta), record)
+        self.memo[key] = value
+        return value
+
+
+def _brent_line(probe, fixed, axis, a, b, ga, gb, xtol):
+    """Root of the indicator between ``a`` and ``b`` along ``axis`` (the other coordinate ``fixed``)."""
+    from scipy.optimize import brentq
+
+    def pt(s):
+        return (s, fixed) if axis == 0 else (fixed, s)
+
+    def fun(s):
+        v = probe(*pt(s))[0]
+        if not math.isfinite(v):
+            raise FloatingPointError("indicator not finite")
+        return v
+
+    root = brentq(fun, a, b, xtol=xtol, rtol=4 * np.finfo(float).eps, maxiter=MAX_ROOT_ITERATIONS)
+    # crossing type from the nearest unstable-side evaluation on this line
+    best, best_d = (FAILED, math.nan), math.inf
+    for key, val in probe.memo.items():
+        if val[0] > 0 and val[1] != FAILED and key[1 - axis] == fixed and abs(key[axis] - root) < best_d:
+            best, best_d = (val[1], val[2]), abs(key[axis] - root)
+    return root, best[0], best[1]
+
+
+def _row_task(factory, y, xs, method, tol, options, xtol, records=False):
+    """Worker: sample row ``y`` at ``xs``; solve every sign change between neighbouring samples."""
+    probe = _RowProbe(factory, method, tol, options)
+    out = _sample_row(probe, y, xs, xtol, records)
+    out.update(evaluations=probe.evaluations, unconverged=probe.unconverged, cpu=probe.cpu)
+    return out
+
+
+def _predicted_samples(prev, lower, y, x0, sx, bracket):
+    """Sample points (real x) on row ``y`` around the roots predicted from the row
+    above (``prev``) and the next scan row below (``lower``)."""
+    ra = [((r[0] - x0) / sx, r[1]) for r in prev["roots"]]
+    rb = [((r[0] - x0) / sx, r[1]) for r in lower["roots"]]
+    t = (prev["y"] - y) / (prev["y"] - lower["y"])
+    matches, ua, ub = _match_rows(ra, rb, ROW_PAIR_COST)
+    preds = [((1 - t) * ra[i][0] + t * rb[k][0], abs(rb[k][0] - ra[i][0]) * min(1.0, t)) for i, k in matches]
+    preds += [(ra[i][0], math.inf) for g in ua for i in g]
+    preds += [(rb[k][0], math.inf) for g in ub for k in g]
+    preds.sort()
+    samples = [0.0, 1.0]
+    for p, move in preds:
+        # a matched root moves by about ``move`` on this row; an unmatched
+        # one (near a tip, where a zone closes) by an unknown amount
+        w = max(bracket, 0.5 * move) if math.isfinite(move) else ROW_TIP_BRACKET
+        samples += [p - w, p + w]
+    samples += [0.5 * (a[0] + b[0]) for a, b in zip(preds[:-1], preds[1:])]
+    samples = sorted({min(1.0, max(0.0, u)) for u in samples})
+    return x0 + sx * np.array(samples)
+
+
+def _interval_task(factory, upper, lower, ys, method, tol, options, xtol, x0, sx, bracket):
+    """Worker: the rows ``ys`` (descending) between two scan rows, each predicted from the one above."""
+    probe = _RowProbe(factory, method, tol, options)
+    out, prev = [], upper
+    for y in ys:
+        row = _sample_row(probe, y, _predicted_samples(prev, lower, y, x0, sx, bracket), xtol)
+        out.append(row)
+        prev = row
+    for row in out:
+        row.update(evaluations=0, unconverged=0, cpu=0.0)
+    out[0].update(evaluations=probe.evaluations, unconverged=probe.unconverged, cpu=probe.cpu)
+    return out
+
+
+def _sample_row(probe, y, xs, xtol, records=False):
+    xs = np.unique(np.asarray(xs, float))
+    vals = [probe(x, y)[0] for x in xs]
+    good = [(x, v) for x, v in zip(xs, vals) if math.isfinite(v)]
+    roots = []
+    for (xa, ga), (xb, gb) in zip(good[:-1], good[1:]):
+        if (ga > 0) != (gb > 0):
+            try:
+                r, code, theta = _brent_line(probe, y, 0, xa, xb, ga, gb, xtol)
+            except (FloatingPointError, ValueError, RuntimeError):
+                continue
+            roots.append((r, 1 if gb > 0 else -1, code, theta))
+    left = bool(good[0][1] <= 0) if good else None
+    out = {"y": float(y), "roots": roots, "left_stable": left}
+    if records:
+        out["records"] = [probe.memo[(float(x), float(y))][3] for x in xs]
+        out["xs"] = xs
+    return out
+
+
+def _column_task(factory, columns, method, tol, options, xtol):
+    """Worker: for each ``(x, ya, yb)`` the root along y in [ya, yb], or None."""
+    probe = _RowProbe(factory, method, tol, options)
+    out = []
+    for x, ya, yb in columns:
+        ga, gb = probe(x, ya)[0], probe(x, yb)[0]
+        if not (math.isfinite(ga) and math.isfinite(gb)) or (ga > 0) == (gb > 0):
+            out.append(None)
+            continue
+        try:
+            out.append(_brent_line(probe, x, 1, ya, yb, ga, gb, xtol))
+        except (FloatingPointError, ValueError, RuntimeError):
+            out.append(None)
+    return {"points": out, "evaluations": probe.evaluations, "unconverged": probe.unconverged, "cpu": probe.cpu}
+
+
+def _match_rows(ra, rb, cost_pair):
+    """Order-preserving matching of two rows' roots ``[(u, direction), ...]`` (unit x).
+
+    Unmatched roots come in adjacent pairs of one row (a zone that closes
+    between the rows), or singly at the row's ends (a zone that leaves
+    through a side edge).  Returns ``(matches, unmatched_a, unmatched_b)``:
+    ``matches`` a list of index pairs, the others lists of index groups.
+    """
+    na, nb = len(ra), len(rb)
+    INF = math.inf
+    dp = np.full((na + 1, nb + 1), INF)
+    back = {}
+    dp[0, 0] = 0.0
+
+    def edge_ok(row, n, i, j):
+        # a single root may vanish only at either end of its row
+        return i == 0 or i == n - 1
+
+    for i in range(na + 1):
+        for k in range(nb + 1):
+            c = dp[i, k]
+            if c == INF:
+                continue
+            if i < na and k < nb and ra[i][1] == rb[k][1]:
+                v = c + abs(ra[i][0] - rb[k][0])
+                if v < dp[i + 1, k + 1]:
+                    dp[i + 1, k + 1], back[(i + 1, k + 1)] = v, ("m", i, k)
+            if i + 1 < na and ra[i][1] != ra[i + 1][1]:
+                v = c + cost_pair + (ra[i + 1][0] - ra[i][0])
+                if v < dp[i + 2, k]:
+                    dp[i + 2, k], back[(i + 2, k)] = v, ("pa", i, k)
+            if k + 1 < nb and rb[k][1] != rb[k + 1][1]:
+                v = c + cost_pair + (rb[k + 1][0] - rb[k][0])
+                if v < dp[i, k + 2]:
+                    dp[i, k + 2], back[(i, k + 2)] = v, ("pb", i, k)
+            if i < na and (i == 0 or i == na - 1):
+                v = c + cost_pair + 0.5 * min(ra[i][0], 1 - ra[i][0])
+                if v < dp[i + 1, k]:
+                    dp[i + 1, k], back[(i + 1, k)] = v, ("sa", i, k)
+            if k < nb and (k == 0 or k == nb - 1):
+                v = c + cost_pair + 0.5 * min(rb[k][0], 1 - rb[k][0])
+                if v < dp[i, k + 1]:
+                    dp[i, k + 1], back[(i, k + 1)] = v, ("sb", i, k)
+    matches, ua, ub = [], [], []
+    state = (na, nb)
+    if dp[na, nb] == INF:
+        return [], [[i] for i in range(na)], [[k] for k in range(nb)]
+    while state != (0, 0):
+        kind, i, k = back[state]
+        if kind == "m":
+            matches.append((i, k))
+        elif kind == "pa":
+            ua.append([i, i + 1])
+        elif kind == "pb":
+            ub.append([k, k + 1])
+        elif kind == "sa":
+            ua.append([i])
+        else:
+            ub.append([k])
+        state = (i, k)
+    return matches[::-1], ua[::-1], ub[::-1]
+
+
+def _hint_columns(factory, x_range, y_range) -> list:
+    """Predicted zone speeds (Eq. 28-29) of a driveline factory with ``f0`` on x; else none."""
+    if getattr(factory, "x", None) != "f0" or not hasattr(factory, "model"):
+        return []
+    try:
+        from .resonance import predict
+
+        model, _ = factory.model(0.5 * (x_range[0] + x_range[1]), y_range[1])
+        rows = predict(model, tuple(x_range)).rows
+    except Exception:  # hints are an optimisation; never fail on them
+        return []
+    return sorted({float(r.f0) for r in rows if x_range[0] < r.f0 < x_range[1]})
+
+
+def _gather(executor, tasks):
+    futures = [executor.submit(*t) for t in tasks]
+    return [f.result() for f in futures]
+
+
+def _trace_rows(factory, x_range, y_range, names, method, tol, options, xtol, executor,
+                rows, columns, hints, progress, t_start):
+    """The row tracer (see :func:`trace_boundaries`, ``algorithm="rows"``)."""
+    (x0, x1), (y0, y1) = x_range, y_range
+    sx, sy = x1 - x0, y1 - y0
+    n_scan, n_sub = rows
+    xtol_abs = xtol * sx
+    ys_scan = np.linspace(y0, y1, n_scan)
+    xs_reg = np.linspace(x0, x1, columns)
+    hint_xs = list(hints) if hints is not None else _hint_columns(factory, x_range, y_range)
+    xs_scan = np.unique(np.concatenate([xs_reg, np.asarray(hint_xs, float)]))
+    evaluations = 0
+    unconverged = 0
+    # phase 1: scan rows
+    scan_out = _gather(executor, [(_row_task, factory, y, xs_scan, method, tol, options, xtol_abs, True)
+                                  for y in ys_scan])
+    t_scan = time.perf_counter() - t_start
+    if progress:
+        sys.stderr.write(f"trace rows: {n_scan} scan rows, {sum(o['evaluations'] for o in scan_out)} "
+                         f"evaluations, {t_scan:.1f} s\n")
+    # scan chart from the regular columns
+    from .chart import StabilityChart, fixed_parameters
+
+    recs = np.empty((n_scan, columns), object)
+    for iy, o in enumerate(scan_out):
+        pos = {float(x): k for k, x in enumerate(o["xs"])}
+        for ix, x in enumerate(xs_reg):
+            recs[iy, ix] = o["records"][pos[float(x)]]
+    cols = {name: np.array([[r[k] for r in row] for row in recs]) for k, name in enumerate(
+        ("growth", "stable", "crossing", "theta", "error", "harmonics", "seconds", "failed"))}
+    bad = np.argwhere(cols["failed"] & np.isnan(cols["growth"].astype(float)))
+    chart = StabilityChart(
+        x_name=names[0], x=xs_reg, y_name=names[1], y=ys_scan,
+        growth=cols["growth"].astype(float), stable=cols["stable"].astype(bool),
+        crossing=cols["crossing"].astype(np.int8), theta=cols["theta"].astype(float),
+        error=cols["error"].astype(float), harmonics=cols["harmonics"].astype(np.int32),
+        seconds=cols["seconds"].astype(float), failed=cols["failed"].astype(bool) & np.isnan(cols["growth"].astype(float)),
+        failure_index=bad.reshape(-1, 2), failure_reason=["no result"] * len(bad),
+        fixed=fixed_parameters(factory), method=method,
+        settings={"tol": float(tol), "stability_tol": STABILITY_TOL, **options},
+        timings={"wall": t_scan, "workers": getattr(executor, "_max_workers", 1)})
+
+    def unit_roots(o):
+        return [((r[0] - x0) / sx, r[1]) for r in o["roots"]]
+
+    # phase 2: rows between scan rows, top-down from each scan row, sampled
+    # only around the roots predicted from the row above and the scan row below
+    tasks = []
+    for j in range(n_scan - 1, 0, -1):
+        ys = [y0 + sy * (j - s_ / (n_sub + 1)) / (n_scan - 1) for s_ in range(1, n_sub + 1)]
+        if ys:
+            tasks.append((_interval_task, factory, scan_out[j], scan_out[j - 1], ys, method, tol,
+                          options, xtol_abs, x0, sx, ROW_BRACKET))
+    sub_out = [row for rows_ in _gather(executor, tasks) for row in rows_]
+    all_rows = sorted(scan_out + sub_out, key=lambda o: o["y"])
+    evaluations += sum(o["evaluations"] for o in all_rows)
+    unconverged += sum(o["unconverged"] for o in all_rows)
+    cpu = sum(o["cpu"] for o in all_rows)
+    if progress:
+        sys.stderr.write(f"trace rows: {len(all_rows)} rows, {evaluations} evaluations, "
+                         f"{time.perf_counter() - t_start:.1f} s\n")
+
+    # phase 3: connect neighbouring rows; column solves for caps and flat chords
+    nodes = {}  # (j, i) -> (point, axis, code, theta)
+    for j, o in enumerate(all_rows):
+        for i, r in enumerate(o["roots"]):
+            nodes[(j, i)] = ((r[0], o["y"]), 0, r[2], r[3])
+    links = []  # (node_a, node_b or None, column indices, kind)
+    col_jobs = []
+
+    def columns_between(ua_, ub_, ya, yb, include_edge=None):
+        lo, hi = sorted((ua_, ub_))
+        n = max(1, int(math.ceil((hi - lo) / ROW_CHORD)) - 1)
+        us = [lo + (hi - lo) * (m + 1) / (n + 1) for m in range(n)]
+        if include_edge is not None:
+            us.append(include_edge)
+        idx = []
+        for u in us:
+            idx.append(len(col_jobs))
+            col_jobs.append((x0 + sx * u, ya, yb))
+        return idx
+
+    for j in range(len(all_rows) - 1):
+        A, B = all_rows[j], all_rows[j + 1]
+        ra, rb = unit_roots(A), unit_roots(B)
+        matches, ua, ub = _match_rows(ra, rb, ROW_PAIR_COST)
+        dv = (B["y"] - A["y"]) / sy
+        for i, k in matches:
+            du = abs(rb[k][0] - ra[i][0])
+            idx = columns_between(ra[i][0], rb[k][0], A["y"], B["y"]) if du > max(ROW_CHORD, dv) else []
+            links.append(((j, i), (j + 1, k), idx))
+        for rowj, row_r, groups, other in ((j, ra, ua, A), (j + 1, rb, ub, B)):
+            for group in groups:
+                if len(group) == 2:
+                    i, i2 = group
+                    idx = columns_between(row_r[i][0], row_r[i2][0], A["y"], B["y"])
+                    links.append(((rowj, i), (rowj, i2), idx))
+                else:
+                    (i,) = group
+                    if len(row_r) == 1:
+                        other_row = B if rowj == j else A
+                        this_row = A if rowj == j else B
+                        left = this_row["left_stable"] != other_row["left_stable"]
+                    else:
+                        left = i == 0
+                    edge = 0.0 if left else 1.0
+                    idx = columns_between(row_r[i][0], edge, A["y"], B["y"], include_edge=edge)
+                    links.append(((rowj, i), None, idx))
+    n_workers = max(1, getattr(executor, "_max_workers", 1) or 1)
+    chunks = [col_jobs[m::n_workers * 4] for m in range(n_workers * 4)]
+    order = [list(range(len(col_jobs)))[m::n_workers * 4] for m in range(n_workers * 4)]
+    col_out = _gather(executor, [(_column_task, factory, c, method, tol, options, xtol * sy)
+                                 for c in chunks if c])
+    col_points = [None] * len(col_jobs)
+    for ids, o in zip([o for o in order if o], col_out):
+        evaluations += o["evaluations"]
+        unconverged += o["unconverged"]
+        cpu += o["cpu"]
+        for m, p in zip(ids, o["points"]):
+            if p is not None:
+                col_points[m] = ((col_jobs[m][0], p[0]), 1, p[1], p[2])
+
+    # assemble polylines: a graph of root nodes, each link carrying column points
+    adj = {key: [] for key in nodes}
+    for li, (a, b, idx) in enumerate(links):
+        adj[a].append(li)
+        if b is not None:
+            adj[b].append(li)
+
+    def link_points(li, start):
+        a, b, idx = links[li]
+        pts = [col_points[m] for m in idx if col_points[m] is not None]
+        pa = nodes[a][0]
+        pts.sort(key=lambda q: abs(q[0][0] - pa[0]))
+        if start != a:
+            pts = pts[::-1]
+        return pts, (b if start == a else a)
+
+    used, seen = set(), set()
+
+    def walk(start, li):
+        seq, node = [], start
+        while True:
+            used.add(li)
+            pts, nxt = link_points(li, node)
+            seq += pts
+            if nxt is None:
+                return seq, False
+            if nxt == start:
+                return seq + [nodes[start]], True
+            seq.append(nodes[nxt])
+            seen.add(nxt)
+            node = nxt
+            free = [m for m in adj[node] if m not in used]
+            if not free:
+                return seq, False
+            li = free[0]
+
+    chains = []
+    for start in sorted(nodes, key=lambda n: (len(adj[n]) != 1, n)):
+        if start in seen:
+            continue
+        seen.add(start)
+        seq, closed = [nodes[start]], False
+        free = [m for m in adj[start] if m not in used]
+        if free:
+            fwd, closed = walk(start, free[0])
+            seq += fwd
+            rest = [m for m in adj[start] if m not in used]
+            if not closed and rest:
+                bwd, _ = walk(start, rest[0])
+                seq = bwd[::-1] + seq
+        chains.append((seq, closed))
+    return chains, chart, evaluations, unconverged, t_scan, len(all_rows), len(col_jobs), cpu
+
+
 # ------------------------------------------------------------------ driver
 def _seeds(scan) -> list:
     """Scan edges whose ends have different verdicts, in the unit square."""
@@ -707,11 +1128,15 @@ def trace_boundaries(
     method: str = "hill",
     tol: float = 1e-8,
     options: Mapping[str, Any] | None = None,
-    xtol: float = DEFAULT_XTOL,
+    xtol: float | None = None,
     step: float | None = None,
     executor=None,
     progress: bool = True,
     labeler: Callable | None = None,
+    algorithm: str = "continuation",
+    rows: tuple[int, int] = (ROW_SCAN_ROWS, ROW_SUBROWS),
+    columns: int = ROW_COLUMNS,
+    hints: Sequence[float] | None = None,
 ) -> BoundaryList:
     """Trace the stability boundaries of ``factory`` over a rectangle.
 
@@ -736,8 +1161,10 @@ def trace_boundaries(
         ``Boundary.info["unconverged"]``.
     options : mapping, optional
         Further analyzer keyword arguments.
-    xtol : float
-        Corrector tolerance, as a fraction of the corrected axis's range.
+    xtol : float, optional
+        Corrector tolerance, as a fraction of the corrected axis's range;
+        default :data:`DEFAULT_XTOL` (continuation) or
+        :data:`DEFAULT_ROW_XTOL` (rows).
     step : float, optional
         Initial continuation step (unit-square units); default half the
         smaller scan spacing.
@@ -749,6 +1176,24 @@ def trace_boundaries(
         Progress line for the scan, and one line per traced seed (stderr).
     labeler : callable, optional
         ``labeler(boundary) -> str``; overrides the factory's ``label``.
+    algorithm : {"continuation", "rows"}
+        ``"continuation"``: scan + predictor-corrector (any curve shape).
+        ``"rows"``: roots along x on rows of y, connected between rows, with
+        column solves along y where a zone closes between two rows or a
+        curve runs flatter than the rows resolve (see docs/charts.md; the
+        faster one for the driveline chart).  ``scan`` and ``step`` are
+        not used by it.
+    rows : (int, int)
+        ``"rows"`` only: scan rows (sampled at ``columns`` regular points
+        plus ``hints``) and rows between two scan rows (sampled only around
+        the roots predicted from the scan rows).
+    columns : int
+        ``"rows"`` only: regular sample points on a scan row.
+    hints : sequence of float, optional
+        ``"rows"`` only: extra x samples on every scan row (zone centres too
+        narrow for the regular columns).  Default: for a driveline factory
+        with ``f0`` on x, the speeds :func:`hill.resonance.predict` gives
+        at the top row's parameters; otherwise none.
 
     Returns
     -------
@@ -764,6 +1209,8 @@ def trace_boundaries(
     from .chart import stability_chart
 
     check_method(method)
+    if algorithm not in ("continuation", "rows"):
+        raise ValueError(f"algorithm must be 'continuation' or 'rows', got {algorithm!r}")
     (x0, x1), (y0, y1) = (map(float, x_range)), (map(float, y_range))
     if not (x1 > x0 and y1 > y0):
         raise ValueError(f"ranges must be increasing (lo, hi) pairs, got {x_range!r}, {y_range!r}")
@@ -781,6 +1228,15 @@ def trace_boundaries(
     workers = default_workers() if own else (getattr(executor, "_max_workers", None) or default_workers())
     if own:
         executor = SerialExecutor() if workers == 1 else ProcessPoolExecutor(max_workers=workers)
+    if xtol is None:
+        xtol = DEFAULT_ROW_XTOL if algorithm == "rows" else DEFAULT_XTOL
+    if algorithm == "rows":
+        try:
+            return _rows_result(factory, (x0, x1), (y0, y1), names, method, tol, options, xtol,
+                                executor, rows, columns, hints, progress, t_start, workers, labeler)
+        finally:
+            if own:
+                executor.shutdown(wait=True, cancel_futures=True)
     try:
         chart = stability_chart(factory, (names[0], np.linspace(x0, x1, nx)),
                                 (names[1], np.linspace(y0, y1, ny)), method=method,
@@ -863,3 +1319,45 @@ def trace_boundaries(
     timings = {"scan": t_scan, "trace": t_trace, "wall": time.perf_counter() - t_start, "workers": workers}
     settings = {"scan": (nx, ny), "method": method, "tol": tol, "xtol": xtol, "step": h0, **options}
     return BoundaryList(boundaries, chart, (x0, x1), (y0, y1), evaluations, timings, settings)
+
+
+def _make_boundary(points, axes, codes, thetas, closed, ends, info, label_fn):
+    codes = np.asarray(codes, np.int8)
+    thetas = np.asarray(thetas, float)
+    valid = codes[codes >= 0]
+    main = int(np.bincount(valid, minlength=len(CROSSINGS)).argmax()) if valid.size else 0
+    sel = thetas[(codes == main) & np.isfinite(thetas)]
+    b = Boundary(points=np.asarray(points, float), crossing=CROSSINGS[main],
+                 theta=float(np.median(sel)) if sel.size else math.nan, closed=closed, ends=ends,
+                 corrected=np.asarray(axes, np.int8), crossings=codes, thetas=thetas, info=info)
+    if label_fn is not None:
+        try:
+            b = b.with_label(label_fn(b))
+        except Exception as exc:  # a labelling problem must not lose the curves
+            warnings.warn(f"could not label a boundary: {exc}", RuntimeWarning, stacklevel=3)
+    return b
+
+
+def _rows_result(factory, x_range, y_range, names, method, tol, options, xtol, executor, rows,
+                 columns, hints, progress, t_start, workers, labeler):
+    n_scan, n_sub = (int(n) for n in rows)
+    if n_scan < 2 or n_sub < 0 or int(columns) < 2:
+        raise ValueError(f"rows must be (>= 2, >= 0) and columns >= 2, got {rows!r}, {columns!r}")
+    chains, chart, evaluations, unconverged, t_scan, n_rows, n_cols, cpu = _trace_rows(
+        factory, x_range, y_range, names, method, tol, options, xtol, executor, (n_scan, n_sub),
+        int(columns), hints, progress, t_start)
+    label_fn = labeler or getattr(factory, "label", None)
+    boundaries = []
+    for seq, closed in chains:
+        pts = [q[0] for q in seq]
+        ends = ("closed", "closed") if closed else ("edge", "edge")
+        boundaries.append(_make_boundary(pts, [q[1] for q in seq], [q[2] for q in seq],
+                                         [q[3] for q in seq], closed, ends,
+                                         {"evaluations": 0, "unconverged": 0}, label_fn))
+    wall = time.perf_counter() - t_start
+    timings = {"scan": t_scan, "trace": wall - t_scan, "wall": wall, "workers": workers,
+               "evaluation_cpu": cpu}
+    settings = {"algorithm": "rows", "rows": (n_scan, n_sub), "row_count": n_rows, "columns": int(columns),
+                "column_solves": n_cols, "method": method, "tol": tol, "xtol": xtol,
+                "unconverged": unconverged, **options}
+    return BoundaryList(boundaries, chart, x_range, y_range, evaluations, timings, settings)

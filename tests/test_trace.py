@@ -177,3 +177,74 @@ def test_bad_ranges():
         trace_boundaries(MathieuFactory(), (1.0, 0.0), (0.0, 1.0))
     with pytest.raises(ValueError):
         trace_boundaries(MathieuFactory(), (0.0, 1.0), (0.0, 1.0), scan=(1, 5))
+
+
+# ------------------------------------------------------------ row tracer
+@dataclass(frozen=True)
+class MathieuAQ:
+    """Mathieu with the axes swapped, ``(a, q)``: the transition curves are graphs over
+    the row parameter q, the shape the row tracer is made for (like the driveline's
+    tongues over misalignment)."""
+
+    def __call__(self, a, q):
+        return MathieuFactory()(q, a)
+
+
+@pytest.fixture(scope="module")
+def mathieu_rows():
+    return trace_boundaries(MathieuAQ(), A_RANGE, Q_RANGE, names=("a", "q"), algorithm="rows",
+                            rows=(5, 2), columns=20, xtol=1e-8, executor=SerialExecutor(), progress=False)
+
+
+def _swapped(b):
+    return Boundary(points=b.points[:, ::-1], crossing=b.crossing, theta=b.theta,
+                    corrected=1 - b.corrected)
+
+
+def _point_errors(boundary):
+    """Each point's error in its corrected parameter against the nearest exact curve.
+
+    A row-traced polyline may run up one side of a tongue and down the other
+    (two exact curves joined at the tip), so the curve is chosen per point.
+    """
+    q, a = boundary.points.T
+    errs, names = [], []
+    for name in _curves(q):
+        exact = {"a": mathieu_a, "b": mathieu_b}[name[0]]
+        m = int(name[1:])
+        dq = 1e-5
+        slope = (exact(m, q + dq) - exact(m, q - dq)) / (2 * dq)
+        da = a - exact(m, q)
+        errs.append(np.where(boundary.corrected == 1, np.abs(da), np.abs(da / slope)))
+        names.append(name)
+    errs = np.array(errs)
+    return [names[k] for k in errs.argmin(axis=0)], errs.min(axis=0)
+
+
+def test_rows_mathieu_points_exact(mathieu_rows):
+    names = set()
+    for b in mathieu_rows:
+        near, err = _point_errors(_swapped(b))
+        assert err.max() < POINT_ACCURACY, (near, err.max())
+        names.update(near)
+    assert set(EXPECTED) <= names
+    assert mathieu_rows.settings["algorithm"] == "rows"
+
+
+def test_rows_mathieu_mask(mathieu_rows):
+    q = np.linspace(*Q_RANGE, 23)
+    a = np.linspace(*A_RANGE, 31)
+    chart = stability_chart(MathieuAQ(), ("a", a), ("q", q), progress=False)
+    assert (mathieu_rows.stable_mask(a, q) != chart.stable).mean() < 0.005
+
+
+def test_match_rows_pairs_and_edges():
+    from hill.trace import _match_rows
+
+    a = [(0.1, 1), (0.2, -1), (0.5, 1), (0.7, -1)]
+    b = [(0.52, 1), (0.69, -1)]
+    matches, ua, ub = _match_rows(a, b, 0.08)
+    assert matches == [(2, 0), (3, 1)] and ua == [[0, 1]] and ub == []
+    # a zone through the right edge that vanishes: one unmatched root
+    matches, ua, ub = _match_rows([(0.1, 1), (0.2, -1), (0.8, 1)], [(0.11, 1), (0.19, -1)], 0.08)
+    assert matches == [(0, 0), (1, 1)] and ua == [[2]]
