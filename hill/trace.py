@@ -20,6 +20,13 @@ parameters without filling a fine grid:
    below its minimum (recorded as ``"lost"``).
 5. Seeds whose scan edge the traced curves already cross are skipped.
 
+With ``algorithm="rows"`` the curves are instead found as roots along x on
+rows of y (scan rows sampled fully, rows between them sampled only around
+the roots predicted from their neighbours), the roots of neighbouring rows
+are matched in order (unmatched roots: zones closing between the rows), and
+column solves along y close tongue tips and refine flat stretches; see
+:func:`_trace_rows` and docs/charts.md.
+
 The indicator
 -------------
 The corrector's scalar is ``g = growth_rate - STABILITY_TOL * omega``, whose
