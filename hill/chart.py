@@ -517,15 +517,21 @@ class DrivelineFactory:
         return d.system(f0)
 
     def label(self, boundary) -> str:
-        """Name the zone a traced boundary belongs to, from :func:`hill.resonance.predict`.
+        """Name the zone a traced boundary belongs to: predictor plus eigenvector.
 
         Only when ``f0`` is an axis.  The curve's *root* is its point of
         smallest other parameter (tongues open from zero misalignment or
-        torque); the label is ``"whirl"`` if the root lies within
-        :data:`LABEL_TOLERANCE` of the nominal whirl speed ``f_w`` (Eq. 24),
-        otherwise ``"formula, families"`` of the nearest predicted resonance
-        within that distance (e.g. ``"(f_phi+f1)/2, torsion-bending"``), else
-        empty.
+        torque).  The label is ``"whirl"`` if the root lies within
+        :data:`LABEL_TOLERANCE` of the nominal whirl speed ``f_w`` (Eq. 24).
+        Otherwise the candidates are the Eq. 28 speeds
+        (:func:`hill.resonance.predict`, ``k <= 2``) within that distance of
+        the root; the system is analysed at the root and the resonant energy
+        shares of the crossing exponent's eigenvector
+        (:func:`hill.resonance.verify.mode_shares`) pick the candidate whose
+        modes carry the most of it (ties: lower order, then nearer speed).
+        The result is ``"formula, families"`` (e.g.
+        ``"(f_phi+f1)/2, torsion-bending"``), or empty if no candidate is
+        near.
 
         Parameters
         ----------
@@ -549,12 +555,26 @@ class DrivelineFactory:
         if abs(f0 - f_w) < tolerance:
             return "whirl"
         from .resonance import predict
+        from .resonance.verify import mode_shares
 
         table = predict(model, (max(f0 - 2 * tolerance, 1e-3), f0 + 2 * tolerance), k_max=2)
         rows = [r for r in table.rows if abs(r.f0 - f0) < tolerance]
         if not rows:
             return ""
-        row = min(rows, key=lambda r: abs(r.f0 - f0))
+        score = {}
+        try:
+            from .result import ConvergenceWarning
+            from .solver import analyze
+
+            system = self(*root)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", ConvergenceWarning)
+                result = analyze(system, tol=1e-6)
+            shares = dict(mode_shares(result, system, table.modes))
+            score = {id(r): sum(shares.get(m, 0.0) for m in r.modes) for r in rows}
+        except Exception:  # fall back on the nearest speed
+            pass
+        row = min(rows, key=lambda r: (-round(score.get(id(r), 0.0), 2), r.order or 0, abs(r.f0 - f0)))
         return f"{row.formula}, {row.families}"
 
     @property
