@@ -10,9 +10,12 @@ its Fig. 4(d)) it
 2. prints the Eq. 28 resonance table (candidate speeds, kind, families) and
    writes it to ``OUTDIR/resonances.md``;
 3. computes the Fig. 4(d) chart (shaft speed 0.05..4 against offset
-   misalignment 0..10 degrees) on a coarse grid with both cores and writes it,
-   with the predicted resonance speeds marked and labelled, to
-   ``OUTDIR/fig4d.png`` (data in ``OUTDIR/fig4d.npz``).
+   misalignment 0..10 degrees) on a coarse grid with both cores, traces its
+   stability boundaries (row tracer, each boundary labelled from the Eq. 28
+   predictor and the crossing exponent's eigenvector), and writes the chart
+   with the traced curves and the predicted resonance speeds to
+   ``OUTDIR/fig4d.png`` (data in ``OUTDIR/fig4d.npz``, curves in
+   ``OUTDIR/fig4d_boundaries.csv``).
 
 ``OUTDIR`` defaults to ``out``.
 """
@@ -34,9 +37,15 @@ from .solver import analyze
 #: and the second torsion-bending zone (f_phi + f2)/2.
 SPEEDS = (0.3, 0.5625, 1.0, 1.5, 2.0625)
 
-#: Grid of the demo's Fig. 4(d) chart: speeds x misalignments (about a
-#: minute on two cores).
+#: Grid of the demo's Fig. 4(d) chart: speeds x misalignments (about half
+#: a minute on two cores).
 CHART_GRID = (80, 11)
+
+#: Row tracer settings for the demo: scan rows and rows between them, and
+#: speed samples per scan row (about 40 s on two cores; see docs/charts.md
+#: for the settings that meet the 0.5% agreement target).
+TRACE_ROWS = (5, 1)
+TRACE_COLUMNS = 40
 
 
 def run(driveline: Driveline, speeds=SPEEDS, out=sys.stdout) -> list[dict]:
@@ -87,8 +96,8 @@ def run(driveline: Driveline, speeds=SPEEDS, out=sys.stdout) -> list[dict]:
     return rows
 
 
-def fig4d(out: Path, grid=CHART_GRID, progress: bool = True):
-    """The Fig. 4(d) chart with the predicted resonances, as PNG and .npz.
+def fig4d(out: Path, grid=CHART_GRID, progress: bool = True, trace=True):
+    """The Fig. 4(d) chart with traced boundaries and predicted resonances.
 
     Parameters
     ----------
@@ -98,10 +107,13 @@ def fig4d(out: Path, grid=CHART_GRID, progress: bool = True):
         Speeds and misalignment values.
     progress : bool
         Progress line on stderr.
+    trace : bool or (tuple, int)
+        Trace the boundaries (``True``: :data:`TRACE_ROWS`,
+        :data:`TRACE_COLUMNS`; or give ``(rows, columns)``); False for none.
 
     Returns
     -------
-    (StabilityChart, ResonanceTable)
+    (StabilityChart, ResonanceTable, list of Boundary)
     """
     from . import plotting
     from .chart import driveline_factory, stability_chart
@@ -117,27 +129,40 @@ def fig4d(out: Path, grid=CHART_GRID, progress: bool = True):
         for row in table.rows
         if row.kind == "sum" or (row.kind == "principal" and row.order == 1 and row.families != "torsion-torsion")
     ]
+    factory = driveline_factory(base, x="f0", y="offset_deg")
     chart = stability_chart(
-        driveline_factory(base, x="f0", y="offset_deg"),
+        factory,
         x=("f0", np.linspace(0.05, 4.0, grid[0])),
         y=("offset_deg", np.linspace(0.0, 10.0, grid[1])),
         progress=progress,
     )
+    boundaries = []
+    if trace:
+        from .trace import trace_boundaries
+
+        rows, columns = (TRACE_ROWS, TRACE_COLUMNS) if trace is True else trace
+        boundaries = trace_boundaries(factory, (0.05, 4.0), (0.0, 10.0), algorithm="rows", rows=rows,
+                                      columns=columns, tol=1e-6, progress=progress)
     out.mkdir(parents=True, exist_ok=True)
     chart.save(out / "fig4d.npz")
+    with open(out / "fig4d_boundaries.csv", "w") as fh:
+        fh.write("boundary,label,crossing,f0,offset_deg\n")
+        for i, b in enumerate(boundaries):
+            for x, y in b.points:
+                fh.write(f"{i},{b.label},{b.crossing},{x:.9g},{y:.9g}\n")
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(9, 4.5))
-    plotting.plot_chart(chart, ax=ax, resonances=marks,
+    plotting.plot_chart(chart, ax=ax, resonances=marks, boundaries=boundaries or None,
                         title="Fig. 4(d): tau = 0, c_d = 0.004 (Hill's method, %d x %d grid)" % grid)
     fig.tight_layout()
     fig.savefig(out / "fig4d.png", dpi=120)
     plt.close(fig)
     (out / "resonances.md").write_text(table.to_markdown() + "\n")
-    return chart, table
+    return chart, table, boundaries
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -148,13 +173,19 @@ def main(argv: list[str] | None = None) -> int:
     run(d)
     print()
     t = time.perf_counter()
-    chart, table = fig4d(out)
+    chart, table, boundaries = fig4d(out)
     print("Eq. 28 resonance speeds, 0.05 < f0 < 4 (k <= 2):")
     print(table.to_markdown())
+    print("\nTraced boundaries (label from the predictor and the eigenvector):")
+    for b in boundaries:
+        lo, hi = b.points[:, 0].min(), b.points[:, 0].max()
+        print(f"  {b.label or '(unlabelled)':38s} {b.crossing:>8s}  f0 {lo:.3f}..{hi:.3f}, "
+              f"from {b.points[:, 1].min():.2f} deg")
+    evaluations = chart.evaluations + getattr(boundaries, "evaluations", 0)
     print(
-        f"\nFig. 4(d) chart: {chart.evaluations} Floquet evaluations in "
-        f"{time.perf_counter() - t:.0f} s, {chart.unstable_fraction():.1%} of the cells unstable, "
-        f"{int(chart.failed.sum())} failed -> {out / 'fig4d.png'}"
+        f"\nFig. 4(d): {evaluations} Floquet evaluations in {time.perf_counter() - t:.0f} s, "
+        f"{chart.unstable_fraction():.1%} of the grid cells unstable, {int(chart.failed.sum())} failed "
+        f"-> {out / 'fig4d.png'}"
     )
     return 0
 

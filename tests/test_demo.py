@@ -21,7 +21,7 @@ def test_side_by_side_table_agrees_between_methods():
 
 
 def test_fig4d_writes_chart_and_table(tmp_path):
-    chart, table = demo.fig4d(tmp_path, grid=(5, 2), progress=False)
+    chart, table, boundaries = demo.fig4d(tmp_path, grid=(5, 2), progress=False, trace=False)
     assert (tmp_path / "fig4d.png").stat().st_size > 1000
     assert StabilityChart.load(tmp_path / "fig4d.npz").same_as(chart)
     text = (tmp_path / "resonances.md").read_text()
