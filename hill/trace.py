@@ -201,7 +201,17 @@ class Boundary:
         return self.points[:, 1]
 
     def with_label(self, label: str) -> "Boundary":
-        """A copy with another label."""
+        """A copy with another label.
+
+        Parameters
+        ----------
+        label : str
+            The new zone label (e.g. ``"(f_phi+f1)/2, torsion-bending"``).
+
+        Returns
+        -------
+        Boundary
+        """
         import dataclasses
 
         return dataclasses.replace(self, label=str(label))
@@ -214,18 +224,30 @@ class Boundary:
 class BoundaryList(list):
     """The list of :class:`Boundary` returned by :func:`trace_boundaries`, with its context.
 
+    Parameters
+    ----------
+    boundaries : iterable of Boundary
+        The traced curves.
+    scan : hill.chart.StabilityChart
+        The coarse scan that seeded the tracing (its axis names are taken as
+        ``x_name`` and ``y_name``).
+    x_range, y_range : (float, float)
+        The traced domain.
+    evaluations : int
+        Floquet evaluations in total (scan plus tracing).
+    timings : mapping
+        ``scan``, ``trace`` and ``wall`` seconds, ``workers``.
+    settings : mapping
+        The tracing settings.
+
     Attributes
     ----------
     scan : hill.chart.StabilityChart
-        The coarse scan that seeded the tracing.
     x_name, y_name : str
     x_range, y_range : tuple of float
     evaluations : int
-        Floquet evaluations in total (scan plus tracing).
     timings : dict
-        ``scan``, ``trace`` and ``wall`` seconds, ``workers``.
     settings : dict
-        The tracing settings.
     """
 
     def __init__(self, boundaries, scan, x_range, y_range, evaluations, timings, settings):

@@ -43,19 +43,10 @@ BUILD_BUDGET = 60.0
 PUBLIC_MODULES = (hill, floquet_ref, hill.resonance, hill.chart, hill.trace, hill.plotting, hill.forced,
                   hill.cli, hill.cli_system, hill.cli_params)
 
-#: Public parameters known to be undocumented, in modules this test does not
-#: own; each entry must still be undocumented (so the list only shrinks) and
-#: is reported to the module's authors (as of this commit: the trace module).
-KNOWN_UNDOCUMENTED = frozenset({
-    "hill.trace.Boundary.with_label(label)",
-    "hill.trace.BoundaryList(boundaries)",
-    "hill.trace.BoundaryList(evaluations)",
-    "hill.trace.BoundaryList(scan)",
-    "hill.trace.BoundaryList(settings)",
-    "hill.trace.BoundaryList(timings)",
-    "hill.trace.BoundaryList(x_range)",
-    "hill.trace.BoundaryList(y_range)",
-})
+#: Public parameters known to be undocumented: none.  Kept as the mechanism
+#: for a module that must land before its docstrings; an entry must still be
+#: undocumented (so the list only shrinks).
+KNOWN_UNDOCUMENTED = frozenset()
 
 
 # ------------------------------------------------------------------ build
