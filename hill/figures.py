@@ -100,6 +100,8 @@ class PanelResult:
         The panel's summary.
     png : str
         Path of the figure written.
+    extra : dict
+        Panel-specific data (Fig. 3: the whirl speeds at the plotted r_d).
     """
 
     panel: Panel
@@ -357,7 +359,18 @@ def _write_summary(folder, results, resolution) -> None:
 
 
 def main(argv=None) -> int:
-    """Command line: ``python -m hill.figures OUTDIR [--resolution NX NY] [--panels ...]``."""
+    """Command line: ``python -m hill.figures OUTDIR [--resolution NX NY] [--panels ...]``.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Arguments (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        Exit status.
+    """
     ap = argparse.ArgumentParser(prog="python -m hill.figures", description="The paper's Figures 3-9.")
     ap.add_argument("folder")
     ap.add_argument("--resolution", nargs=2, type=int, default=list(DEFAULT_RESOLUTION), metavar=("NX", "NY"))

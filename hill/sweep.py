@@ -205,7 +205,20 @@ class SerialExecutor(Executor):
     """
 
     def submit(self, fn, /, *args, **kwargs) -> Future:
-        """Run ``fn(*args, **kwargs)`` now and return its finished future."""
+        """Run ``fn(*args, **kwargs)`` now and return its finished future.
+
+        Parameters
+        ----------
+        fn : callable
+            The task.
+        *args, **kwargs
+            Its arguments.
+
+        Returns
+        -------
+        concurrent.futures.Future
+            Done, holding the result or the exception raised.
+        """
         future: Future = Future()
         try:
             future.set_result(fn(*args, **kwargs))

@@ -25,6 +25,10 @@ from numpydoc.docscrape import ClassDoc, FunctionDoc
 import floquet_ref
 import hill
 import hill.chart
+import hill.examples
+import hill.figures
+import hill.models
+import hill.sweep
 import hill.cli
 import hill.cli_params
 import hill.cli_system
@@ -40,7 +44,7 @@ DOCS = ROOT / "docs"
 BUILD_BUDGET = 60.0
 
 #: Modules whose ``__all__`` is the public API walked by the parameter test.
-PUBLIC_MODULES = (hill, floquet_ref, hill.resonance, hill.chart, hill.trace, hill.plotting, hill.forced,
+PUBLIC_MODULES = (hill, floquet_ref, hill.examples, hill.models, hill.sweep, hill.figures, hill.resonance, hill.chart, hill.trace, hill.plotting, hill.forced,
                   hill.cli, hill.cli_system, hill.cli_params)
 
 #: Public parameters known to be undocumented: none.  Kept as the mechanism
