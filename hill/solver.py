@@ -44,6 +44,17 @@ ROUNDING_FACTOR = 1.0
 #: that (near a Jordan block) the perturbation series is not valid.
 PERTURBATIVE_FRACTION = 0.5
 
+#: The adaptive loop gives up (not converged, with a warning) when each of
+#: the last STALL_LEVELS truncation changes is above STALL_RATIO times the
+#: smallest change seen before them: no progress over two levels.
+#: Only changes above STALL_MIN_CHANGE * omega count: smaller ones that grow
+#: are a weak resonance coming inside the truncation (Mathieu's narrow
+#: tongue 4 at q = 0.5: changes 1e-8, 3e-8, 3e-6 as N goes 3, 4, 8), which
+#: more harmonics do resolve.
+STALL_LEVELS = 2
+STALL_RATIO = 0.5
+STALL_MIN_CHANGE = 1e-2
+
 #: Smallest truncation tried first by the adaptive scheme.
 MIN_HARMONICS = 2
 
@@ -117,6 +128,23 @@ def _truncation_estimate(run, change) -> float:
     if run["perturbative"]:
         return run["correction"]
     return max(run["correction"], np.inf if change is None else change)
+
+
+def _stalled(history, omega: float) -> bool:
+    """True when the last STALL_LEVELS changes all exceed STALL_RATIO times
+    the smallest change before them, and STALL_MIN_CHANGE * omega.
+
+    The truncation error of a resolved system falls much faster than that
+    while N grows by half or more per level, so such a run is not
+    converging (typically a nearly singular M(t), whose fast modes no
+    affordable truncation resolves); growing N to the limit would only cost
+    time.
+    """
+    if len(history) < STALL_LEVELS + 1:
+        return False
+    changes = [c for _, c in history]
+    best = min(changes[:-STALL_LEVELS])
+    return all(c > max(STALL_RATIO * best, STALL_MIN_CHANGE * omega) for c in changes[-STALL_LEVELS:])
 
 
 def _consistent(prev, cur, change: float, tol: float) -> bool:
@@ -234,6 +262,7 @@ def analyze(
     t_start = time.perf_counter()
     omega = system.omega
     history = []
+    stalled = False
     if harmonics is not None:
         if isinstance(harmonics, bool) or not isinstance(harmonics, (int, np.integer)) or harmonics < 1:
             raise ValueError(f"harmonics must be a positive integer, got {harmonics!r}")
@@ -262,6 +291,9 @@ def analyze(
                 and _truncation_estimate(runs[-1], change) <= floor
                 and _liouville(runs[-1], system) <= max(tol, system.state_dim * runs[-1]["rounding"])
             ):
+                break
+            if _stalled(history, omega):
+                stalled = True
                 break
     final = runs[-1]
     lam = final["exponents"]
@@ -295,13 +327,15 @@ def analyze(
             "liouville_residual": float(liouville),
             "truncation_correction": float(final["correction"]),
             "consistent": consistent,
+            "stalled": stalled,
             "matrix_size": s * (2 * final["N"] + 1),
             "time": elapsed,
         },
     )
     if not converged:
+        why = " (the truncation series is not converging)" if stalled else ""
         warnings.warn(
-            f"Hill's method did not reach tol={tol:.1e}: error estimate "
+            f"Hill's method did not reach tol={tol:.1e}{why}: error estimate "
             f"{error:.2e} at {final['N']} harmonics (matrix size "
             f"{s * (2 * final['N'] + 1)}); raise max_harmonics or loosen tol",
             ConvergenceWarning,

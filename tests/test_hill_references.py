@@ -358,3 +358,15 @@ def test_constant_coefficients_with_repeated_eigenvalues_converge():
     assert r.converged and r.error_estimate < 1e-12
     lam = np.linalg.eigvals(np.array([[0.0, 1.0], [-2.0, -0.01]]))
     assert wrapped_error(r.exponents, np.concatenate([lam, lam]), 1.0) < 1e-12
+
+
+def test_nearly_singular_mass_gives_up_quickly_and_says_so():
+    # (1 + 0.9999 cos t) x'' + 0.01 x' + 2 x = 0: M(t) dips to 1e-4, so the
+    # solution has bursts of fast oscillation that no affordable truncation
+    # resolves.  The adaptive loop must stop when the changes stop shrinking
+    # (not grow N to the 2400-row limit) and warn that it did not converge.
+    s = hill.PeriodicSystem.from_fourier(1.0, M={0: [[1.0]], 1: ([[0.9999]], [[0.0]])}, C=[[0.01]], K=[[2.0]])
+    with pytest.warns(hill.ConvergenceWarning, match="not converging"):
+        r = hill.analyze(s, tol=1e-8)
+    assert not r.converged and r.info["stalled"]
+    assert r.harmonics < 200  # the limit for a 1-DOF system is 599
