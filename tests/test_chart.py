@@ -191,3 +191,19 @@ def test_cache_refuses_other_sweep(tmp_path):
     with pytest.raises(ValueError, match="different sweep"):
         stability_chart(MathieuFactory(0.1), ("q", Q[:2]), ("a", A[:2]), executor=SerialExecutor(),
                         cache=tmp_path, progress=False)
+
+
+def test_sweep_key_does_not_depend_on_model_caches():
+    # A resumable sweep is keyed by the pickle of its factory; the model's
+    # cached matrices (built on the first system() call) must not change it,
+    # or a resumed sweep would refuse its own cache.
+    from hill.models import Driveline
+    from hill.sweep import sweep_key
+
+    model = Driveline.offset(3.0, c_d=0.004)
+    factory = driveline_factory(model)
+    points = np.array([[0.5, 1.0], [0.6, 2.0]])
+    before = sweep_key(factory, points, "hill", 1e-8, {}, 4)
+    factory(0.5, 1.0)
+    model.system(0.7)
+    assert sweep_key(factory, points, "hill", 1e-8, {}, 4) == before

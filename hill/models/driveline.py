@@ -592,6 +592,20 @@ class Driveline:
             for k in (1, 2)
         )
 
+    def __getstate__(self) -> dict:
+        """Pickle the parameters only, not the cached matrices.
+
+        The pickle then depends on the parameters alone, so that it can key
+        a resumable sweep's cache (:func:`hill.sweep.sweep_key`) whether or
+        not ``system()`` has been called before.
+
+        Returns
+        -------
+        dict
+        """
+        names = {f.name for f in dataclasses.fields(self)}
+        return {k: v for k, v in self.__dict__.items() if k in names}
+
     # ------------------------------------------------------------- matrices
     @cached_property
     def _parts(self) -> dict:
