@@ -22,7 +22,7 @@ from typing import Mapping
 
 import numpy as np
 
-__all__ = ["PeriodicSystem"]
+__all__ = ["PeriodicSystem", "companion_matrix"]
 
 #: Largest condition number of M(t) accepted at construction.  Beyond about
 #: 1/sqrt(machine epsilon) the accelerations M^-1 (C q' + K q) lose more than
@@ -129,6 +129,27 @@ def _evaluate_many(coef: np.ndarray, omega: float, ts: np.ndarray) -> np.ndarray
     H = (coef.shape[0] - 1) // 2
     phase = np.exp(1j * omega * np.outer(ts, np.arange(-H, H + 1)))
     return np.tensordot(phase, coef, axes=(1, 0))
+
+
+def companion_matrix(M, C, K) -> np.ndarray:
+    """First-order matrix ``[[0, I], [-M^-1 K, -M^-1 C]]`` of ``M q'' + C q' + K q``.
+
+    Parameters
+    ----------
+    M, C, K : array_like, shape (n, n)
+
+    Returns
+    -------
+    ndarray, shape (2n, 2n)
+        For the state ``x = [q, q']``.
+    """
+    M, C, K = (np.asarray(x) for x in (M, C, K))
+    n = M.shape[0]
+    A = np.zeros((2 * n, 2 * n), dtype=np.result_type(M, C, K, float))
+    A[:n, n:] = np.eye(n)
+    A[n:, :n] = -np.linalg.solve(M, K)
+    A[n:, n:] = -np.linalg.solve(M, C)
+    return A
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -346,13 +367,7 @@ class PeriodicSystem:
         """
         if self.order == 1:
             return self.at(t)
-        M, C, K = self.at(t)
-        n = self.n
-        A = np.zeros((2 * n, 2 * n), dtype=np.result_type(M, C, K))
-        A[:n, n:] = np.eye(n)
-        A[n:, :n] = -np.linalg.solve(M, K)
-        A[n:, n:] = -np.linalg.solve(M, C)
-        return A
+        return companion_matrix(*self.at(t))
 
     def mean_trace(self) -> complex:
         """Mean over one period of ``trace(A(t))`` (Liouville's formula).

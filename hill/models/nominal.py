@@ -17,6 +17,7 @@ import control
 import numpy as np
 from scipy.optimize import brentq
 
+from ..system import companion_matrix
 from .driveline import BENDING_1, BENDING_2, N_DOF, TORSION, VW_PAIRS, Driveline, _check_f0
 
 __all__ = [
@@ -97,13 +98,7 @@ def nominal_state_matrix(driveline: Driveline, f0: float) -> np.ndarray:
     ValueError
         If ``f0`` is not a positive finite number.
     """
-    M, C, K = driveline.nominal_matrices(f0)
-    n = N_DOF
-    A = np.zeros((2 * n, 2 * n))
-    A[:n, n:] = np.eye(n)
-    A[n:, :n] = -np.linalg.solve(M, K)
-    A[n:, n:] = -np.linalg.solve(M, C)
-    return A
+    return companion_matrix(*driveline.nominal_matrices(f0))
 
 
 def nominal_ss(driveline: Driveline, f0: float) -> control.StateSpace:

@@ -28,6 +28,7 @@ from typing import Callable, Iterable, Mapping, Sequence
 import numpy as np
 from scipy.optimize import brentq
 
+from ..system import companion_matrix
 from .labels import Kind, Mode, combination_formula, families_label
 from .table import ResonanceRow, ResonanceTable
 
@@ -245,11 +246,7 @@ def nominal_frequencies(M, C, K, modes: Sequence[Mode]) -> dict[str, np.ndarray]
         mode's coordinates are all eigen-directions).
     """
     n = M.shape[0]
-    A = np.zeros((2 * n, 2 * n))
-    A[:n, n:] = np.eye(n)
-    A[n:, :n] = -np.linalg.solve(M, K)
-    A[n:, n:] = -np.linalg.solve(M, C)
-    lam, V = np.linalg.eig(A)
+    lam, V = np.linalg.eig(companion_matrix(M, C, K))
     out: dict[str, list[float]] = {m.name: [] for m in modes}
     for l, v in zip(lam, V.T):
         if l.imag <= 0:

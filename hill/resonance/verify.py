@@ -49,7 +49,7 @@ from scipy.optimize import brentq, minimize_scalar
 
 from ..result import STABILITY_TOL, ConvergenceWarning, FloquetResult
 from ..solver import analyze
-from ..system import PeriodicSystem
+from ..system import PeriodicSystem, companion_matrix
 from .labels import Kind, Mode, families_label
 from .table import ResonanceRow, ResonanceTable, Verification
 
@@ -237,12 +237,7 @@ def _confirms(row: ResonanceRow, shares) -> bool:
 def _nominal_growth(nominal_of, p) -> float:
     if nominal_of is None:
         return -math.inf
-    M, C, K = (np.asarray(x) for x in nominal_of(p))
-    n = M.shape[0]
-    A = np.zeros((2 * n, 2 * n), dtype=np.result_type(M, C, K))
-    A[:n, n:] = np.eye(n)
-    A[n:, :n] = -np.linalg.solve(M, K)
-    A[n:, n:] = -np.linalg.solve(M, C)
+    A = companion_matrix(*nominal_of(p))
     return float(np.linalg.eigvals(A).real.max())
 
 
