@@ -97,8 +97,8 @@ def main(argv=None) -> int:
               "traced_cpu": cpu, "boundaries": len(traced), "grid": [nx, ny]}
     if args.check:
         worst = _check_points(factory, traced, args.check)
-        print(f"accuracy: {args.check} traced row roots re-bracketed at tol=1e-8 within 1e-6 of the f0 "
-              f"range: {worst[0]} failed; largest |root(tol=1e-8) - traced| bound {worst[1]:.1e}")
+        print(f"accuracy: {args.check} traced points re-bracketed at tol=1e-8, +-{worst[1]:.0e} along their "
+              f"corrected parameter: {worst[0]} not bracketed")
         result["check_failed"] = worst[0]
 
     if not args.trace_only:
@@ -141,21 +141,28 @@ def main(argv=None) -> int:
     return 0
 
 
+#: Accuracy claimed for traced points, in the units of the corrected
+#: parameter (f0 for row roots, degrees for column roots).
+POINT_ACCURACY = 1e-6
+
+
 def _check_points(factory, traced, k):
-    """Re-bracket ``k`` traced row roots (corrected along f0) with tol = 1e-8."""
+    """Re-bracket ``k`` traced points, at tol = 1e-8, +-POINT_ACCURACY along their corrected axis."""
     from hill.result import STABILITY_TOL
     from hill.sweep import evaluate_point
 
-    rows = [(b, i) for b in traced for i in range(len(b.points)) if b.corrected[i] == 0]
+    pts = [(b, i) for b in traced for i in range(len(b.points))]
     rng = np.random.default_rng(0)
-    pick = [rows[i] for i in rng.choice(len(rows), size=min(k, len(rows)), replace=False)]
-    d = 1e-6 * (F0_RANGE[1] - F0_RANGE[0])
+    pick = [pts[i] for i in rng.choice(len(pts), size=min(k, len(pts)), replace=False)]
+    d = POINT_ACCURACY
     failed = 0
     for b, i in pick:
         x, y = b.points[i]
+        axis = int(b.corrected[i])
         g = []
-        for xx in (x - d, x + d):
-            rec, _, res = evaluate_point(factory, xx, y, "hill", 1e-8, {})
+        for sgn in (-1, 1):
+            xx, yy = (x + sgn * d, y) if axis == 0 else (x, y + sgn * d)
+            rec, _, res = evaluate_point(factory, xx, yy, "hill", 1e-8, {})
             g.append(rec[0] - STABILITY_TOL * res.omega)
         failed += (g[0] > 0) == (g[1] > 0)
     return failed, d

@@ -186,6 +186,23 @@ def _predict_harmonics(runs, tol: float, H: int, N_max: int) -> int:
     return min(N + step, N_max)
 
 
+def _single_level_ok(run, system: PeriodicSystem, tol: float) -> bool:
+    """May a warm-start truncation be accepted without a second level?
+
+    Only when perturbation theory holds for every selected exponent (so that
+    the first-order correction is an estimate of the truncation error, not
+    just a number), the truncation error and rounding together are within
+    ``tol``, and the exponents satisfy Liouville's formula to ``tol``: the
+    same tests the adaptive loop applies to its last level, without the
+    comparison with a coarser one.
+    """
+    return (
+        run["perturbative"]
+        and run["correction"] + run["rounding"] <= tol
+        and _liouville(run, system) <= max(tol, system.state_dim * run["rounding"])
+    )
+
+
 def _liouville(run, system: PeriodicSystem) -> float:
     """|sum of Re(exponents) - mean trace|: zero for the true exponents."""
     return abs(run["exponents"].real.sum() - system.mean_trace().real)
@@ -197,6 +214,7 @@ def analyze(
     tol: float = 1e-10,
     *,
     max_harmonics: int | None = None,
+    guess: int | None = None,
 ) -> FloquetResult:
     """Floquet exponents of a periodic system by Hill's method.
 
@@ -220,6 +238,14 @@ def analyze(
     max_harmonics : int, optional
         Largest truncation the adaptive scheme may use; default: the largest
         whose Hill matrix has at most :data:`DEFAULT_MAX_SIZE` rows.
+    guess : int, optional
+        A truncation expected to suffice, typically the one a neighbouring
+        point of a sweep or a root search converged at (a warm start).  The
+        adaptive scheme solves it first and stops there if that single
+        truncation already meets ``tol`` by its own estimate (first-order
+        correction valid for every exponent, plus rounding, plus the
+        Liouville residual); otherwise it goes on adaptively from it.
+        Ignored when ``harmonics`` is given.
 
     Returns
     -------
@@ -234,8 +260,9 @@ def analyze(
     Raises
     ------
     ValueError
-        If ``system`` is not a :class:`PeriodicSystem`, ``harmonics`` is not
-        a positive integer, or ``tol`` is not positive.
+        If ``system`` is not a :class:`PeriodicSystem`, ``harmonics``,
+        ``max_harmonics`` or ``guess`` is not a positive integer, or ``tol``
+        is not positive.
 
     Warns
     -----
@@ -259,8 +286,14 @@ def analyze(
     elif isinstance(max_harmonics, bool) or not isinstance(max_harmonics, (int, np.integer)) or max_harmonics < 1:
         raise ValueError(f"max_harmonics must be a positive integer, got {max_harmonics!r}")
 
+    if guess is not None:
+        if isinstance(guess, bool) or not isinstance(guess, (int, np.integer)) or guess < 1:
+            raise ValueError(f"guess must be a positive integer, got {guess!r}")
+        guess = int(min(guess, max_harmonics))
+
     t_start = time.perf_counter()
     omega = system.omega
+    accepted_single = False
     history = []
     stalled = False
     if harmonics is not None:
@@ -273,9 +306,11 @@ def analyze(
         runs = [_solve(system, 1)]
         consistent = True
     else:
-        runs = [_solve(system, max(MIN_HARMONICS, 2 * H))]
+        runs = [_solve(system, max(MIN_HARMONICS, 2 * H) if guess is None else guess)]
         consistent = False
-        while True:
+        if guess is not None and _single_level_ok(runs[0], system, tol):
+            consistent = accepted_single = True
+        while not accepted_single:
             N_next = _predict_harmonics(runs, tol, H, max_harmonics)
             if N_next <= runs[-1]["N"]:
                 break
@@ -327,6 +362,8 @@ def analyze(
             "liouville_residual": float(liouville),
             "truncation_correction": float(final["correction"]),
             "consistent": consistent,
+            "warm_start": guess,
+            "single_level": accepted_single,
             "stalled": stalled,
             "matrix_size": s * (2 * final["N"] + 1),
             "time": elapsed,

@@ -694,6 +694,21 @@ ROW_COLUMNS = 60
 ROW_BRACKET = 3e-4
 ROW_TIP_BRACKET = 2e-3
 
+#: The Newton step from a predicted root is lengthened by this factor so
+#: that its end lands just past the root and brackets it (the slope carried
+#: over from the neighbouring rows is a few per cent off).
+SEED_OVERSHOOT = 1.5
+
+#: The first step of the seeded search is at least this fraction of the
+#: root's predicted displacement from the neighbouring row (the linear
+#: prediction is off by a fraction of it), and a quarter of ``ROW_BRACKET``.
+SEED_SPREAD = 0.05
+
+#: The seeded bracket search gives up (and the root is sampled the old way)
+#: beyond this many times ``ROW_BRACKET``, or the root's move between the
+#: scan rows if larger, from the prediction.
+SEED_WINDOW = 8.0
+
 #: Cost (unit square) of leaving a pair of roots unmatched between two rows.
 ROW_PAIR_COST = 0.08
 
@@ -703,9 +718,16 @@ ROW_CHORD = 0.02
 
 
 class _RowProbe:
-    """Indicator along lines of a factory, with a memo; lives in a worker."""
+    """Indicator along lines of a factory, with a memo; lives in a worker.
 
-    def __init__(self, factory, method, tol, options):
+    With Hill's method each evaluation is warm-started (``guess``) at the
+    truncation of the nearest point evaluated before, in units of the axis
+    ranges ``scale``: neighbouring points of a root search need about the
+    same number of harmonics, and a truncation that already meets the
+    tolerance by its own estimate is then accepted after one eigensolve.
+    """
+
+    def __init__(self, factory, method, tol, options, scale=(1.0, 1.0)):
         from .sweep import limit_blas_threads
 
         limit_blas_threads(1)
@@ -714,6 +736,16 @@ class _RowProbe:
         self.evaluations = 0
         self.unconverged = 0
         self.cpu = 0.0
+        self.scale = (float(scale[0]) or 1.0, float(scale[1]) or 1.0)
+        self._warm = method == "hill" and "harmonics" not in options and "guess" not in options
+        self._seen = []  # (x / sx, y / sy, harmonics) of good evaluations
+
+    def _guess(self, x, y):
+        if not (self._warm and self._seen):
+            return None
+        pts = np.asarray(self._seen)
+        d = np.abs(pts[:, 0] - x / self.scale[0]) + np.abs(pts[:, 1] - y / self.scale[1])
+        return int(pts[int(np.argmin(d)), 2])
 
     def __call__(self, x, y):
         key = (float(x), float(y))
@@ -721,23 +753,32 @@ class _RowProbe:
         if hit is not None:
             return hit
         c0 = time.process_time()
-        record, reason, result = evaluate_point(self.factory, key[0], key[1], self.method, self.tol, self.options)
+        guess = self._guess(*key)
+        options = self.options if guess is None else {**self.options, "guess": guess}
+        record, reason, result = evaluate_point(self.factory, key[0], key[1], self.method, self.tol, options)
         self.cpu += time.process_time() - c0
         self.evaluations += 1
         if result is None:
             value = (math.nan, FAILED, math.nan, record)
         else:
-            growth, _, code, theta, _, _, _, failed = record
+            growth, _, code, theta, _, harmonics, _, failed = record
             if failed:
                 self.unconverged += 1
                 code = CROSSINGS.index(result.crossing)
+            elif harmonics > 0:
+                self._seen.append((key[0] / self.scale[0], key[1] / self.scale[1], harmonics))
             value = (growth - STABILITY_TOL * result.omega, code, abs(theta), record)
         self.memo[key] = value
         return value
 
 
 def _brent_line(probe, fixed, axis, a, b, ga, gb, xtol):
-    """Root of the indicator between ``a`` and ``b`` along ``axis`` (the other coordinate ``fixed``)."""
+    """Root of the indicator between ``a`` and ``b`` along ``axis`` (the other coordinate ``fixed``).
+
+    Returns ``(root, crossing code, theta, slope)``; ``slope`` is the
+    indicator's slope across the root, from the nearest evaluations on either
+    side of it on this line.
+    """
     from scipy.optimize import brentq
 
     def pt(s):
@@ -750,52 +791,114 @@ def _brent_line(probe, fixed, axis, a, b, ga, gb, xtol):
         return v
 
     root = brentq(fun, a, b, xtol=xtol, rtol=4 * np.finfo(float).eps, maxiter=MAX_ROOT_ITERATIONS)
-    # crossing type from the nearest unstable-side evaluation on this line
+    # crossing type from the nearest unstable-side evaluation on this line;
+    # slope from the nearest evaluations on either side
     best, best_d = (FAILED, math.nan), math.inf
+    left, right = (-math.inf, math.nan), (math.inf, math.nan)
     for key, val in probe.memo.items():
-        if val[0] > 0 and val[1] != FAILED and key[1 - axis] == fixed and abs(key[axis] - root) < best_d:
-            best, best_d = (val[1], val[2]), abs(key[axis] - root)
-    return root, best[0], best[1]
+        if key[1 - axis] != fixed or not math.isfinite(val[0]):
+            continue
+        s_ = key[axis]
+        if val[0] > 0 and val[1] != FAILED and abs(s_ - root) < best_d:
+            best, best_d = (val[1], val[2]), abs(s_ - root)
+        if left[0] < s_ < root:
+            left = (s_, val[0])
+        if root < s_ < right[0]:
+            right = (s_, val[0])
+    slope = (right[1] - left[1]) / (right[0] - left[0]) if math.isfinite(right[0] - left[0]) and right[0] > left[0] else math.nan
+    return root, best[0], best[1], slope
 
 
-def _row_task(factory, y, xs, method, tol, options, xtol, records=False):
+def _row_task(factory, y, xs, method, tol, options, xtol, scale, records=False):
     """Worker: sample row ``y`` at ``xs``; solve every sign change between neighbouring samples."""
-    probe = _RowProbe(factory, method, tol, options)
+    probe = _RowProbe(factory, method, tol, options, scale)
     out = _sample_row(probe, y, xs, xtol, records)
     out.update(evaluations=probe.evaluations, unconverged=probe.unconverged, cpu=probe.cpu)
     return out
 
 
-def _predicted_samples(prev, lower, y, x0, sx, bracket):
-    """Sample points (real x) on row ``y`` around the roots predicted from the row
-    above (``prev``) and the next scan row below (``lower``)."""
-    ra = [((r[0] - x0) / sx, r[1]) for r in prev["roots"]]
-    rb = [((r[0] - x0) / sx, r[1]) for r in lower["roots"]]
-    t = (prev["y"] - y) / (prev["y"] - lower["y"])
-    matches, ua, ub = _match_rows(ra, rb, ROW_PAIR_COST)
-    preds = [((1 - t) * ra[i][0] + t * rb[k][0], abs(rb[k][0] - ra[i][0]) * min(1.0, t)) for i, k in matches]
-    preds += [(ra[i][0], math.inf) for g in ua for i in g]
-    preds += [(rb[k][0], math.inf) for g in ub for k in g]
-    preds.sort()
+def _seed_bracket(probe, y, p, direction, slope, window, lo, hi, xtol, spread=0.0):
+    """Two points on row ``y`` that bracket the root predicted at ``p``, or None.
+
+    The indicator at ``p`` tells on which side the root lies (``direction``
+    is +1 when the unstable side is to the right); a Newton step with the
+    ``slope`` carried over from the neighbouring rows, lengthened by
+    :data:`SEED_OVERSHOOT`, should land just past it.  If it does not, the
+    step doubles until the root is bracketed or ``window`` is exhausted.
+    """
+    gp = probe(p, y)[0]
+    if not math.isfinite(gp):
+        return None
+    side = -1.0 if (gp > 0) == (direction > 0) else 1.0
+    if math.isfinite(slope) and slope * direction > 0:
+        step = SEED_OVERSHOOT * abs(gp / slope)
+    else:
+        step = 0.25 * window
+    step = min(max(step, spread, 2.0 * xtol), window)
+    a, ga = p, gp
+    while True:
+        q = min(hi, max(lo, a + side * step))
+        if q == a:
+            return None
+        gq = probe(q, y)[0]
+        if not math.isfinite(gq):
+            return None
+        if (gq > 0) != (ga > 0):
+            return a, q
+        if abs(q - p) >= window:
+            return None
+        a, ga, step = q, gq, 2.0 * step
+
+
+def _subrow_samples(probe, near, far, y, x0, sx, bracket, xtol):
+    """Sample points (real x) on row ``y``, predicted from the rows ``near`` (the
+    neighbouring row already solved) and ``far`` (the scan row on the other side).
+
+    A root matched between the two rows is predicted on this row by linear
+    interpolation and bracketed by :func:`_seed_bracket`; a root with no
+    counterpart (near a tip, where a zone closes) or whose seeded search
+    fails gets a pair of samples :data:`ROW_TIP_BRACKET` (or ``bracket``)
+    either side, with a sample between it and its neighbours.
+    """
+    ra = [((r[0] - x0) / sx, r[1], r[4]) for r in near["roots"]]
+    rb = [((r[0] - x0) / sx, r[1], r[4]) for r in far["roots"]]
+    t = (near["y"] - y) / (near["y"] - far["y"])
+    matches, ua, ub = _match_rows([r[:2] for r in ra], [r[:2] for r in rb], ROW_PAIR_COST)
     samples = [0.0, 1.0]
-    for p, move in preds:
-        # a matched root moves by about ``move`` on this row; an unmatched
-        # one (near a tip, where a zone closes) by an unknown amount
-        w = max(bracket, 0.5 * move) if math.isfinite(move) else ROW_TIP_BRACKET
-        samples += [p - w, p + w]
-    samples += [0.5 * (a[0] + b[0]) for a, b in zip(preds[:-1], preds[1:])]
+    loose = []  # (u, half-width) of predictions sampled pairwise
+    seeded = []
+    for i, k in matches:
+        u = (1 - t) * ra[i][0] + t * rb[k][0]
+        move = abs(rb[k][0] - ra[i][0]) * min(1.0, t)  # predicted displacement from the near row
+        slope = ra[i][2] if math.isfinite(ra[i][2]) and ra[i][2] * ra[i][1] > 0 else math.nan
+        br = _seed_bracket(probe, y, x0 + sx * u, ra[i][1], slope, sx * max(SEED_WINDOW * bracket, 2 * move),
+                           x0, x0 + sx, xtol, sx * max(SEED_SPREAD * move, 0.25 * bracket))
+        if br is None:
+            loose.append((u, max(bracket, 0.5 * move)))
+        else:
+            seeded.append(u)
+            samples += [(v - x0) / sx for v in br]
+    loose += [(ra[i][0], ROW_TIP_BRACKET) for g in ua for i in g]
+    loose += [(rb[k][0], ROW_TIP_BRACKET) for g in ub for k in g]
+    if loose:
+        preds = sorted([(u, True) for u, _ in loose] + [(u, False) for u in seeded])
+        for u, w in loose:
+            samples += [u - w, u + w]
+        # a sample between a pairwise sampled prediction and its neighbours
+        samples += [0.5 * (a[0] + b[0]) for a, b in zip(preds[:-1], preds[1:]) if a[1] or b[1]]
     samples = sorted({min(1.0, max(0.0, u)) for u in samples})
     return x0 + sx * np.array(samples)
 
 
-def _interval_task(factory, upper, lower, ys, method, tol, options, xtol, x0, sx, bracket):
-    """Worker: the rows ``ys`` (descending) between two scan rows, each predicted from the one above."""
-    probe = _RowProbe(factory, method, tol, options)
-    out, prev = [], upper
+def _subrow_task(factory, start, far, ys, method, tol, options, xtol, x0, sx, bracket, scale):
+    """Worker: the rows ``ys`` between the scan rows ``start`` and ``far``, in order
+    away from ``start``, each predicted from the row before it and ``far``."""
+    probe = _RowProbe(factory, method, tol, options, scale)
+    out, near = [], start
     for y in ys:
-        row = _sample_row(probe, y, _predicted_samples(prev, lower, y, x0, sx, bracket), xtol)
+        row = _sample_row(probe, y, _subrow_samples(probe, near, far, y, x0, sx, bracket, xtol), xtol)
         out.append(row)
-        prev = row
+        near = row
     for row in out:
         row.update(evaluations=0, unconverged=0, cpu=0.0)
     out[0].update(evaluations=probe.evaluations, unconverged=probe.unconverged, cpu=probe.cpu)
@@ -810,10 +913,10 @@ def _sample_row(probe, y, xs, xtol, records=False):
     for (xa, ga), (xb, gb) in zip(good[:-1], good[1:]):
         if (ga > 0) != (gb > 0):
             try:
-                r, code, theta = _brent_line(probe, y, 0, xa, xb, ga, gb, xtol)
+                r, code, theta, slope = _brent_line(probe, y, 0, xa, xb, ga, gb, xtol)
             except (FloatingPointError, ValueError, RuntimeError):
                 continue
-            roots.append((r, 1 if gb > 0 else -1, code, theta))
+            roots.append((r, 1 if gb > 0 else -1, code, theta, slope))
     left = bool(good[0][1] <= 0) if good else None
     out = {"y": float(y), "roots": roots, "left_stable": left}
     if records:
@@ -822,9 +925,9 @@ def _sample_row(probe, y, xs, xtol, records=False):
     return out
 
 
-def _column_task(factory, columns, method, tol, options, xtol):
+def _column_task(factory, columns, method, tol, options, xtol, scale):
     """Worker: for each ``(x, ya, yb)`` the root along y in [ya, yb], or None."""
-    probe = _RowProbe(factory, method, tol, options)
+    probe = _RowProbe(factory, method, tol, options, scale)
     out = []
     for x, ya, yb in columns:
         ga, gb = probe(x, ya)[0], probe(x, yb)[0]
@@ -832,7 +935,7 @@ def _column_task(factory, columns, method, tol, options, xtol):
             out.append(None)
             continue
         try:
-            out.append(_brent_line(probe, x, 1, ya, yb, ga, gb, xtol))
+            out.append(_brent_line(probe, x, 1, ya, yb, ga, gb, xtol)[:3])
         except (FloatingPointError, ValueError, RuntimeError):
             out.append(None)
     return {"points": out, "evaluations": probe.evaluations, "unconverged": probe.unconverged, "cpu": probe.cpu}
@@ -934,7 +1037,7 @@ def _trace_rows(factory, x_range, y_range, names, method, tol, options, xtol, ex
     evaluations = 0
     unconverged = 0
     # phase 1: scan rows
-    scan_out = _gather(executor, [(_row_task, factory, y, xs_scan, method, tol, options, xtol_abs, True)
+    scan_out = _gather(executor, [(_row_task, factory, y, xs_scan, method, tol, options, xtol_abs, (sx, sy), True)
                                   for y in ys_scan])
     t_scan = time.perf_counter() - t_start
     if progress:
@@ -965,14 +1068,19 @@ def _trace_rows(factory, x_range, y_range, names, method, tol, options, xtol, ex
     def unit_roots(o):
         return [((r[0] - x0) / sx, r[1]) for r in o["roots"]]
 
-    # phase 2: rows between scan rows, top-down from each scan row, sampled
-    # only around the roots predicted from the row above and the scan row below
+    # phase 2: rows between scan rows, sampled only around the roots predicted
+    # from the row before and the scan row on the other side; each interval's
+    # upper rows are done downwards from its upper scan row, the lower ones
+    # upwards from its lower scan row (two independent tasks per interval)
     tasks = []
     for j in range(n_scan - 1, 0, -1):
         ys = [y0 + sy * (j - s_ / (n_sub + 1)) / (n_scan - 1) for s_ in range(1, n_sub + 1)]
-        if ys:
-            tasks.append((_interval_task, factory, scan_out[j], scan_out[j - 1], ys, method, tol,
-                          options, xtol_abs, x0, sx, ROW_BRACKET))
+        half = (len(ys) + 1) // 2
+        for start, far, chain in ((scan_out[j], scan_out[j - 1], ys[:half]),
+                                  (scan_out[j - 1], scan_out[j], ys[half:][::-1])):
+            if chain:
+                tasks.append((_subrow_task, factory, start, far, chain, method, tol,
+                              options, xtol_abs, x0, sx, ROW_BRACKET, (sx, sy)))
     sub_out = [row for rows_ in _gather(executor, tasks) for row in rows_]
     all_rows = sorted(scan_out + sub_out, key=lambda o: o["y"])
     evaluations += sum(o["evaluations"] for o in all_rows)
@@ -1031,7 +1139,7 @@ def _trace_rows(factory, x_range, y_range, names, method, tol, options, xtol, ex
     n_workers = max(1, getattr(executor, "_max_workers", 1) or 1)
     chunks = [col_jobs[m::n_workers * 4] for m in range(n_workers * 4)]
     order = [list(range(len(col_jobs)))[m::n_workers * 4] for m in range(n_workers * 4)]
-    col_out = _gather(executor, [(_column_task, factory, c, method, tol, options, xtol * sy)
+    col_out = _gather(executor, [(_column_task, factory, c, method, tol, options, xtol * sy, (sx, sy))
                                  for c in chunks if c])
     col_points = [None] * len(col_jobs)
     for ids, o in zip([o for o in order if o], col_out):
