@@ -7,17 +7,18 @@ cells whose verdict disagrees with the one implied by the traced boundaries
 
 Run::
 
-    .venv/bin/python benchmarks/bench_chart.py            # 400 x 100 grid (~1 h on 2 cores)
+    .venv/bin/python benchmarks/bench_chart.py            # 400 x 100 grid (~11 min on 2 cores)
     .venv/bin/python benchmarks/bench_chart.py --quick    # 100 x 25 grid (~3-4 min)
     .venv/bin/python benchmarks/bench_chart.py --trace-only
     .venv/bin/python benchmarks/bench_chart.py --quick --grid-file grid.npz   # reuse a saved grid
     .venv/bin/python benchmarks/bench_chart.py --algorithm continuation       # the older tracer
 
-The traced chart's points are checked against the grid's own accuracy:
-``--check K`` traced row roots are bracketed again at tol = 1e-8, 1e-6 of
-the f0 range either side.  Reported CPU seconds are the evaluations' own
-process time, summed over workers: on a loaded machine the wall time is
-inflated, and ``cpu / workers`` is what an idle machine would need.
+Traced points are asked to be accurate to ``POINT_ACCURACY`` (1e-6) in the
+parameter they were solved along, and ``--check K`` verifies K of them: the
+indicator is evaluated again at tol = 1e-8 at +-1e-6 either side, and must
+change sign.  Reported CPU seconds are the evaluations' own process time,
+summed over workers: on a loaded machine the wall time is inflated, and
+``cpu / workers`` is what an idle machine would need.
 
 Not a test: timings depend on the machine and its load.
 """
@@ -49,9 +50,14 @@ TRACE_SCAN = (40, 6)
 
 #: Row tracer settings: (scan rows, rows between two scan rows), regular
 #: columns per scan row, and the evaluation tolerance of the tracing.
-TRACE_ROWS = (6, 3)
+TRACE_ROWS = (6, 2)
 TRACE_COLUMNS = 60
 TRACE_TOL = 1e-6
+
+#: Accuracy asked of, and checked on, traced points, in the units of the
+#: corrected parameter (f0 for row roots, degrees for column roots): the
+#: issue's 1e-6.
+POINT_ACCURACY = 1e-6
 
 
 def main(argv=None) -> int:
@@ -67,6 +73,9 @@ def main(argv=None) -> int:
     ap.add_argument("--rows", type=int, nargs=2, default=TRACE_ROWS, metavar=("SCAN", "SUB"))
     ap.add_argument("--columns", type=int, default=TRACE_COLUMNS)
     ap.add_argument("--tol", type=float, default=TRACE_TOL, help="evaluation tolerance of the tracing")
+    ap.add_argument("--xtol", type=float, nargs=2, default=None, metavar=("X", "Y"),
+                    help="root tolerance of the tracing, fractions of the x and y ranges "
+                         "(default: POINT_ACCURACY in each parameter's units)")
     ap.add_argument("--check", type=int, default=20, help="traced roots re-bracketed at tol=1e-8")
     args = ap.parse_args(argv)
 
@@ -76,10 +85,12 @@ def main(argv=None) -> int:
     ys = np.linspace(*OFFSET_RANGE, ny)
     print(f"cores: {os.cpu_count()}; Fig. 4(d): f0 {F0_RANGE}, offset {OFFSET_RANGE} deg, c_d = {C_D}")
 
+    xtol = tuple(args.xtol) if args.xtol else (POINT_ACCURACY / (F0_RANGE[1] - F0_RANGE[0]),
+                                               POINT_ACCURACY / (OFFSET_RANGE[1] - OFFSET_RANGE[0]))
     t = time.perf_counter()
     if args.algorithm == "rows":
         traced = trace_boundaries(factory, F0_RANGE, OFFSET_RANGE, algorithm="rows", rows=tuple(args.rows),
-                                  columns=args.columns, tol=args.tol)
+                                  columns=args.columns, tol=args.tol, xtol=xtol)
     else:
         traced = trace_boundaries(factory, F0_RANGE, OFFSET_RANGE, scan=TRACE_SCAN, tol=args.tol)
     t_trace = time.perf_counter() - t
@@ -139,11 +150,6 @@ def main(argv=None) -> int:
         with open(args.out + ".json", "w") as fh:
             json.dump(result, fh, indent=2)
     return 0
-
-
-#: Accuracy claimed for traced points, in the units of the corrected
-#: parameter (f0 for row roots, degrees for column roots).
-POINT_ACCURACY = 1e-6
 
 
 def _check_points(factory, traced, k):

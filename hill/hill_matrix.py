@@ -153,16 +153,45 @@ def _real_basis_transform(N: int) -> np.ndarray:
     return T
 
 
-def _kron_left(L: np.ndarray, X: np.ndarray, s: int) -> np.ndarray:
-    """``(L (x) I_s) @ X`` without forming the Kronecker product."""
-    X3 = X.reshape(L.shape[1], s, -1)
-    return np.tensordot(L, X3, axes=(1, 0)).reshape(L.shape[0] * s, -1)
+def _real_rows(X: np.ndarray, N: int, s: int) -> np.ndarray:
+    """``(T^H (x) I_s) @ X``: exponential row blocks ``k = -N..N`` to real ones.
+
+    Real block order ``[0, c_1, s_1, c_2, s_2, ...]`` (see
+    :func:`_real_basis_transform`): ``c_k = (Y_k + Y_-k) / sqrt 2``,
+    ``s_k = i (Y_k - Y_-k) / sqrt 2``.
+    """
+    X3 = X.reshape(2 * N + 1, s, -1)
+    k = np.arange(1, N + 1)
+    plus, minus = X3[N + k], X3[N - k]
+    out = np.empty_like(X3, dtype=complex)
+    out[0] = X3[N]
+    out[2 * k - 1] = (plus + minus) / np.sqrt(2.0)
+    out[2 * k] = 1j * (plus - minus) / np.sqrt(2.0)
+    return out.reshape(X.shape)
 
 
-def _kron_right(X: np.ndarray, R: np.ndarray, s: int) -> np.ndarray:
-    """``X @ (R (x) I_s)`` without forming the Kronecker product."""
-    X3 = X.reshape(X.shape[0], R.shape[0], s)
-    return np.tensordot(X3, R, axes=(1, 0)).transpose(0, 2, 1).reshape(X.shape[0], -1)
+def _real_cols(X: np.ndarray, N: int, s: int) -> np.ndarray:
+    """``X @ (T (x) I_s)``: exponential column blocks to real ones."""
+    X3 = X.reshape(X.shape[0], 2 * N + 1, s)
+    k = np.arange(1, N + 1)
+    plus, minus = X3[:, N + k], X3[:, N - k]
+    out = np.empty_like(X3, dtype=complex)
+    out[:, 0] = X3[:, N]
+    out[:, 2 * k - 1] = (plus + minus) / np.sqrt(2.0)
+    out[:, 2 * k] = -1j * (plus - minus) / np.sqrt(2.0)
+    return out.reshape(X.shape)
+
+
+def _exponential_rows(Y: np.ndarray, N: int, s: int) -> np.ndarray:
+    """``(T (x) I_s) @ Y``: real row blocks back to exponential ones."""
+    Y3 = Y.reshape(2 * N + 1, s, -1)
+    k = np.arange(1, N + 1)
+    c, sn = Y3[2 * k - 1], Y3[2 * k]
+    out = np.empty(Y3.shape, dtype=complex)
+    out[N] = Y3[0]
+    out[N + k] = (c - 1j * sn) / np.sqrt(2.0)
+    out[N - k] = (c + 1j * sn) / np.sqrt(2.0)
+    return out.reshape(Y.shape)
 
 
 def pencil_matrices(system: PeriodicSystem, N: int):
@@ -194,9 +223,9 @@ def pencil_matrices(system: PeriodicSystem, N: int):
     return P0, Bh
 
 
-def _real_or_none(X: np.ndarray, T: np.ndarray, s: int):
+def _real_or_none(X: np.ndarray, N: int, s: int):
     """``T^H X T`` as a real array, or None if it is not real to rounding."""
-    Xr = _kron_left(T.conj().T, _kron_right(X, T, s), s)
+    Xr = _real_rows(_real_cols(X, N, s), N, s)
     scale = max(1.0, float(np.abs(Xr).max()))
     if np.abs(Xr.imag).max() <= REAL_BASIS_IMAG_TOL * scale:
         return Xr.real
@@ -224,11 +253,10 @@ def _hill_spectrum(system: PeriodicSystem, N: int) -> HillSpectrum:
     s = system.state_dim
     K = 2 * N + 1
     P0, B = pencil_matrices(system, N)
-    T = _real_basis_transform(N) if system.is_real else None
     real = False
-    if T is not None:
-        P0r = _real_or_none(P0, T, s)
-        Br = None if B is None else _real_or_none(B, T, s)
+    if system.is_real:
+        P0r = _real_or_none(P0, N, s)
+        Br = None if B is None else _real_or_none(B, N, s)
         if P0r is not None and (B is None or Br is not None):
             P0, B, real = P0r, Br, True
     solver = "eig-real" if real else "eig-complex"
@@ -251,17 +279,17 @@ def _hill_spectrum(system: PeriodicSystem, N: int) -> HillSpectrum:
         else:
             lam, W, V = scipy.linalg.eig(P0, B, left=True, right=True)
             ok = np.isfinite(lam)
-            return _spectrum(lam[ok], V[:, ok], W[:, ok], T if real else None, N, s, "qz")
+            return _spectrum(lam[ok], V[:, ok], W[:, ok], real, N, s, "qz")
     else:
         H = P0
     lam, W, V = scipy.linalg.eig(H, left=True, right=True, check_finite=False, overwrite_a=True)
-    return _spectrum(lam, V, W, T if real else None, N, s, solver, lu, rows)
+    return _spectrum(lam, V, W, real, N, s, solver, lu, rows)
 
 
-def _spectrum(lam, V, W, T, N, s, solver, lu=None, rows=None) -> HillSpectrum:
+def _spectrum(lam, V, W, real, N, s, solver, lu=None, rows=None) -> HillSpectrum:
     K = 2 * N + 1
-    if T is not None:
-        V = _kron_left(T, V.astype(complex), s)
+    if real:
+        V = _exponential_rows(V, N, s)
 
     def left(index):
         Wi = W[:, index].astype(complex)
@@ -273,8 +301,8 @@ def _spectrum(lam, V, W, T, N, s, solver, lu=None, rows=None) -> HillSpectrum:
             Wi[rows] = scipy.linalg.lu_solve(lu, u.real, trans=trans) + 1j * scipy.linalg.lu_solve(
                 lu, u.imag, trans=trans
             )
-        if T is not None:
-            Wi = _kron_left(T, Wi.astype(complex), s)
+        if real:
+            Wi = _exponential_rows(Wi, N, s)
         return Wi.reshape(K, s, -1)
 
     return HillSpectrum(lam, V.reshape(K, s, -1), N, solver, left)

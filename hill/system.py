@@ -267,14 +267,16 @@ class PeriodicSystem:
         Mc = self.coefficients["M"]
         H = (Mc.shape[0] - 1) // 2
         samples = max(16, MASS_SAMPLES_PER_HARMONIC * (H + 1)) if H else 1
-        for t in np.arange(samples) * self.period / samples:
-            Mt = _evaluate(Mc, self.omega, t)
-            cond = np.linalg.cond(Mt)
-            if not np.isfinite(cond) or cond > MAX_MASS_CONDITION:
-                raise ValueError(
-                    f"M(t) is singular or nearly so at t = {t:.6g} "
-                    f"(condition number {cond:.3g} > {MAX_MASS_CONDITION:.0e})"
-                )
+        ts = np.arange(samples) * self.period / samples
+        with np.errstate(all="ignore"):
+            conds = np.linalg.cond(_evaluate_many(Mc, self.omega, ts))
+        bad = np.flatnonzero(~np.isfinite(conds) | (conds > MAX_MASS_CONDITION))
+        if bad.size:
+            t, cond = ts[bad[0]], conds[bad[0]]
+            raise ValueError(
+                f"M(t) is singular or nearly so at t = {t:.6g} "
+                f"(condition number {cond:.3g} > {MAX_MASS_CONDITION:.0e})"
+            )
 
     # ------------------------------------------------------------- properties
     @property

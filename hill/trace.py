@@ -681,12 +681,20 @@ def crossings_parity_mask(boundaries, scan, x, y) -> np.ndarray:
 DEFAULT_ROW_XTOL = 1e-7
 
 #: Default rows of the row tracer: scan rows (full sample) and rows between
-#: two scan rows (sampled only near the predicted roots).
+#: two scan rows (sampled only near the predicted roots).  On the Fig. 4(d)
+#: chart (benchmarks/bench_chart.py) 6 and 2 put the traced verdict off
+#: the 400 x 100 grid's in 0.31% of cells, 6 and 3 in 0.29% for a fifth
+#: more evaluations.
 ROW_SCAN_ROWS = 6
-ROW_SUBROWS = 3
+ROW_SUBROWS = 2
 
 #: Regular sample columns on each scan row.
 ROW_COLUMNS = 60
+
+#: Each scan row is sampled in this many pieces, run as separate tasks: the
+#: rows differ in cost by up to 3x (the number of roots), so whole rows
+#: would leave workers idle.
+ROW_PIECES = 3
 
 #: Half-width (fraction of the x range) of the sample pair around a
 #: predicted root on an intermediate row, at least; around a root that has
@@ -817,16 +825,34 @@ def _row_task(factory, y, xs, method, tol, options, xtol, scale, records=False):
     return out
 
 
-def _seed_bracket(probe, y, p, direction, slope, window, lo, hi, xtol, spread=0.0):
-    """Two points on row ``y`` that bracket the root predicted at ``p``, or None.
+def _join_pieces(parts):
+    """One scan row from its pieces (in x order; each shares its last sample with the next)."""
+    roots = sorted({r[0]: r for p in parts for r in p["roots"]}.values())
+    xs, records = [], []
+    for p in parts:
+        for x, rec in zip(p["xs"], p["records"]):
+            if not xs or x > xs[-1]:
+                xs.append(x)
+                records.append(rec)
+    return {"y": parts[0]["y"], "roots": roots, "left_stable": parts[0]["left_stable"],
+            "records": records, "xs": np.asarray(xs),
+            **{k: sum(p[k] for p in parts) for k in ("evaluations", "unconverged", "cpu")}}
+
+
+def _seed_bracket(probe, fixed, p, direction, slope, window, lo, hi, xtol, spread=0.0, axis=0):
+    """Two points on the line ``fixed`` (a row, or a column for ``axis=1``) that
+    bracket the root predicted at ``p``, or None.
 
     The indicator at ``p`` tells on which side the root lies (``direction``
-    is +1 when the unstable side is to the right); a Newton step with the
+    is +1 when the unstable side is at larger coordinates); a Newton step with the
     ``slope`` carried over from the neighbouring rows, lengthened by
     :data:`SEED_OVERSHOOT`, should land just past it.  If it does not, the
     step doubles until the root is bracketed or ``window`` is exhausted.
     """
-    gp = probe(p, y)[0]
+    def g(v):
+        return probe(v, fixed)[0] if axis == 0 else probe(fixed, v)[0]
+
+    gp = g(p)
     if not math.isfinite(gp):
         return None
     side = -1.0 if (gp > 0) == (direction > 0) else 1.0
@@ -840,7 +866,7 @@ def _seed_bracket(probe, y, p, direction, slope, window, lo, hi, xtol, spread=0.
         q = min(hi, max(lo, a + side * step))
         if q == a:
             return None
-        gq = probe(q, y)[0]
+        gq = g(q)
         if not math.isfinite(gq):
             return None
         if (gq > 0) != (ga > 0):
@@ -926,18 +952,43 @@ def _sample_row(probe, y, xs, xtol, records=False):
 
 
 def _column_task(factory, columns, method, tol, options, xtol, scale):
-    """Worker: for each ``(x, ya, yb)`` the root along y in [ya, yb], or None."""
+    """Worker: for each ``(x, ya, yb, y_pred, slope)`` the root along y in [ya, yb], or None.
+
+    The root is first bracketed near a prediction by :func:`_seed_bracket`:
+    ``y_pred`` with the indicator's (signed) y-slope ``slope`` when given
+    (a chord between two matched row roots), else the root of the previous
+    job of the same row interval within ``2 ROW_CHORD`` in x (linearly
+    extrapolated from the two before it), with its slope.  Without a
+    prediction, or if the seeded search fails, the bracket is the whole
+    interval between the rows.
+    """
     probe = _RowProbe(factory, method, tol, options, scale)
     out = []
-    for x, ya, yb in columns:
-        ga, gb = probe(x, ya)[0], probe(x, yb)[0]
+    done = []  # (x, root, y-slope) of this interval's solved columns, in order
+    for x, ya, yb, y_pred, slope in columns:
+        lo, hi = min(ya, yb), max(ya, yb)
+        done = [d for d in done if d[3] == (lo, hi) and abs(d[0] - x) <= 2 * ROW_CHORD * scale[0]]
+        if not (math.isfinite(y_pred) and math.isfinite(slope)) and done:
+            y_pred, slope = done[-1][1], done[-1][2]
+            if len(done) >= 2 and done[-1][0] != done[-2][0]:
+                y_pred += (x - done[-1][0]) * (done[-1][1] - done[-2][1]) / (done[-1][0] - done[-2][0])
+            y_pred = min(hi, max(lo, y_pred))
+        br = None
+        if math.isfinite(y_pred) and math.isfinite(slope) and slope != 0:
+            br = _seed_bracket(probe, x, y_pred, 1 if slope > 0 else -1, slope, hi - lo, lo, hi, xtol,
+                               SEED_SPREAD * (hi - lo), axis=1)
+        a, b = sorted(br) if br is not None else (lo, hi)
+        ga, gb = probe(x, a)[0], probe(x, b)[0]
         if not (math.isfinite(ga) and math.isfinite(gb)) or (ga > 0) == (gb > 0):
             out.append(None)
             continue
         try:
-            out.append(_brent_line(probe, x, 1, ya, yb, ga, gb, xtol)[:3])
+            root, code, theta, gy = _brent_line(probe, x, 1, a, b, ga, gb, xtol)
         except (FloatingPointError, ValueError, RuntimeError):
             out.append(None)
+            continue
+        out.append((root, code, theta))
+        done.append((x, root, gy, (lo, hi)))
     return {"points": out, "evaluations": probe.evaluations, "unconverged": probe.unconverged, "cpu": probe.cpu}
 
 
@@ -1029,7 +1080,8 @@ def _trace_rows(factory, x_range, y_range, names, method, tol, options, xtol, ex
     (x0, x1), (y0, y1) = x_range, y_range
     sx, sy = x1 - x0, y1 - y0
     n_scan, n_sub = rows
-    xtol_abs = xtol * sx
+    xtol_x, xtol_y = xtol if isinstance(xtol, tuple) else (xtol, xtol)
+    xtol_abs = xtol_x * sx
     ys_scan = np.linspace(y0, y1, n_scan)
     xs_reg = np.linspace(x0, x1, columns)
     hint_xs = list(hints) if hints is not None else _hint_columns(factory, x_range, y_range)
@@ -1037,8 +1089,13 @@ def _trace_rows(factory, x_range, y_range, names, method, tol, options, xtol, ex
     evaluations = 0
     unconverged = 0
     # phase 1: scan rows
-    scan_out = _gather(executor, [(_row_task, factory, y, xs_scan, method, tol, options, xtol_abs, (sx, sy), True)
-                                  for y in ys_scan])
+    # each scan row in ROW_PIECES pieces (tasks) for load balance; neighbouring
+    # pieces share their end sample, so no sign change falls between them
+    bounds = np.linspace(0, len(xs_scan) - 1, ROW_PIECES + 1).round().astype(int)
+    pieces = [xs_scan[bounds[m]:bounds[m + 1] + 1] for m in range(ROW_PIECES) if bounds[m + 1] > bounds[m]]
+    scan_parts = _gather(executor, [(_row_task, factory, y, xs_p, method, tol, options, xtol_abs, (sx, sy), True)
+                                    for y in ys_scan for xs_p in pieces])
+    scan_out = [_join_pieces(scan_parts[i * len(pieces):(i + 1) * len(pieces)]) for i in range(n_scan)]
     t_scan = time.perf_counter() - t_start
     if progress:
         sys.stderr.write(f"trace rows: {n_scan} scan rows, {sum(o['evaluations'] for o in scan_out)} "
@@ -1098,7 +1155,10 @@ def _trace_rows(factory, x_range, y_range, names, method, tol, options, xtol, ex
     links = []  # (node_a, node_b or None, column indices, kind)
     col_jobs = []
 
-    def columns_between(ua_, ub_, ya, yb, include_edge=None):
+    def columns_between(ua_, ub_, ya, yb, include_edge=None, chord=None):
+        """Column jobs between ``ua_`` and ``ub_``; ``chord = (slope_a, slope_b)``
+        when the two are matched roots of the rows ``ya`` and ``yb`` (x-slopes of
+        the indicator), so that each column's root is predicted on the chord."""
         lo, hi = sorted((ua_, ub_))
         n = max(1, int(math.ceil((hi - lo) / ROW_CHORD)) - 1)
         us = [lo + (hi - lo) * (m + 1) / (n + 1) for m in range(n)]
@@ -1106,8 +1166,15 @@ def _trace_rows(factory, x_range, y_range, names, method, tol, options, xtol, ex
             us.append(include_edge)
         idx = []
         for u in us:
+            y_pred = slope = math.nan
+            if chord is not None and ub_ != ua_:
+                w = (u - ua_) / (ub_ - ua_)
+                y_pred = ya + w * (yb - ya)
+                gx = (1 - w) * chord[0] + w * chord[1]
+                # the indicator is constant along the boundary: g_y = -g_x dx/dy
+                slope = -gx * sx * (ub_ - ua_) / (yb - ya)
             idx.append(len(col_jobs))
-            col_jobs.append((x0 + sx * u, ya, yb))
+            col_jobs.append((x0 + sx * u, ya, yb, y_pred, slope))
         return idx
 
     for j in range(len(all_rows) - 1):
@@ -1117,7 +1184,9 @@ def _trace_rows(factory, x_range, y_range, names, method, tol, options, xtol, ex
         dv = (B["y"] - A["y"]) / sy
         for i, k in matches:
             du = abs(rb[k][0] - ra[i][0])
-            idx = columns_between(ra[i][0], rb[k][0], A["y"], B["y"]) if du > max(ROW_CHORD, dv) else []
+            chord = (A["roots"][i][4], B["roots"][k][4])
+            idx = (columns_between(ra[i][0], rb[k][0], A["y"], B["y"], chord=chord)
+                   if du > max(ROW_CHORD, dv) else [])
             links.append(((j, i), (j + 1, k), idx))
         for rowj, row_r, groups, other in ((j, ra, ua, A), (j + 1, rb, ub, B)):
             for group in groups:
@@ -1137,9 +1206,11 @@ def _trace_rows(factory, x_range, y_range, names, method, tol, options, xtol, ex
                     idx = columns_between(row_r[i][0], edge, A["y"], B["y"], include_edge=edge)
                     links.append(((rowj, i), None, idx))
     n_workers = max(1, getattr(executor, "_max_workers", 1) or 1)
-    chunks = [col_jobs[m::n_workers * 4] for m in range(n_workers * 4)]
-    order = [list(range(len(col_jobs)))[m::n_workers * 4] for m in range(n_workers * 4)]
-    col_out = _gather(executor, [(_column_task, factory, c, method, tol, options, xtol * sy, (sx, sy))
+    # contiguous chunks: the jobs of one link are neighbours, and each
+    # predicts the next (see _column_task)
+    order = [list(c) for c in np.array_split(np.arange(len(col_jobs)), min(len(col_jobs), n_workers * 4))]
+    chunks = [[col_jobs[m] for m in c] for c in order]
+    col_out = _gather(executor, [(_column_task, factory, c, method, tol, options, xtol_y * sy, (sx, sy))
                                  for c in chunks if c])
     col_points = [None] * len(col_jobs)
     for ids, o in zip([o for o in order if o], col_out):
@@ -1255,6 +1326,18 @@ def _duplicate(line, others) -> bool:
     return False
 
 
+def _check_xtol(xtol, algorithm):
+    """A positive fraction, or for the row tracer a pair of them (x, y)."""
+    pair = isinstance(xtol, (tuple, list, np.ndarray))
+    try:
+        vals = [float(v) for v in (xtol if pair else [xtol])]
+    except (TypeError, ValueError):
+        raise ValueError(f"xtol must be a positive number or (for rows) a pair, got {xtol!r}") from None
+    if (pair and (len(vals) != 2 or algorithm != "rows")) or not all(math.isfinite(v) and 0 < v < 1 for v in vals):
+        raise ValueError(f"xtol must be a fraction in (0, 1), or for algorithm='rows' a pair of them, got {xtol!r}")
+    return tuple(vals) if pair else vals[0]
+
+
 def trace_boundaries(
     factory,
     x_range: tuple[float, float],
@@ -1265,7 +1348,7 @@ def trace_boundaries(
     method: str = "hill",
     tol: float = 1e-8,
     options: Mapping[str, Any] | None = None,
-    xtol: float | None = None,
+    xtol: float | tuple[float, float] | None = None,
     step: float | None = None,
     executor=None,
     progress: bool = True,
@@ -1298,10 +1381,13 @@ def trace_boundaries(
         ``Boundary.info["unconverged"]``.
     options : mapping, optional
         Further analyzer keyword arguments.
-    xtol : float, optional
+    xtol : float or (float, float), optional
         Corrector tolerance, as a fraction of the corrected axis's range;
         default :data:`DEFAULT_XTOL` (continuation) or
-        :data:`DEFAULT_ROW_XTOL` (rows).
+        :data:`DEFAULT_ROW_XTOL` (rows).  The row tracer also takes a pair,
+        one fraction for roots along x and one for roots along y, e.g.
+        ``(1e-6 / (x1 - x0), 1e-6 / (y1 - y0))`` for points accurate to
+        1e-6 in either parameter.
     step : float, optional
         Initial continuation step (unit-square units); default half the
         smaller scan spacing.
@@ -1367,6 +1453,7 @@ def trace_boundaries(
         executor = SerialExecutor() if workers == 1 else ProcessPoolExecutor(max_workers=workers)
     if xtol is None:
         xtol = DEFAULT_ROW_XTOL if algorithm == "rows" else DEFAULT_XTOL
+    xtol = _check_xtol(xtol, algorithm)
     if algorithm == "rows":
         try:
             return _rows_result(factory, (x0, x1), (y0, y1), names, method, tol, options, xtol,
