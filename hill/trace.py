@@ -717,8 +717,24 @@ SEED_SPREAD = 0.05
 #: scan rows if larger, from the prediction.
 SEED_WINDOW = 8.0
 
+#: Samples across a neighbouring row's zone when looking for its tip on this
+#: row (see :func:`_tip_samples`).
+TIP_SAMPLES = 9
+
+#: Half-span of those samples, in widths of the neighbouring row's zone.
+TIP_SPAN = 0.75
+
+#: Rounds of the tip search on the scan rows: a zone found on a scan row is
+#: looked for again on the next one in the following round.
+TIP_ROUNDS = 3
+
 #: Cost (unit square) of leaving a pair of roots unmatched between two rows.
 ROW_PAIR_COST = 0.08
+
+#: Cost of a match per radian of difference in crossing angle (same units
+#: as ROW_PAIR_COST): a difference of 1.6 rad costs as much as leaving a
+#: pair unmatched.
+ROW_THETA_COST = 0.05
 
 #: Largest chord (unit square, along x) between two matched roots of
 #: neighbouring rows before the segment is refined by column solves.
@@ -889,7 +905,8 @@ def _subrow_samples(probe, near, far, y, x0, sx, bracket, xtol):
     ra = [((r[0] - x0) / sx, r[1], r[4]) for r in near["roots"]]
     rb = [((r[0] - x0) / sx, r[1], r[4]) for r in far["roots"]]
     t = (near["y"] - y) / (near["y"] - far["y"])
-    matches, ua, ub = _match_rows([r[:2] for r in ra], [r[:2] for r in rb], ROW_PAIR_COST)
+    matches, ua, ub = _match_rows([r[:2] + (th,) for r, th in zip(ra, _thetas(near))],
+                                  [r[:2] + (th,) for r, th in zip(rb, _thetas(far))], ROW_PAIR_COST)
     samples = [0.0, 1.0]
     loose = []  # (u, half-width) of predictions sampled pairwise
     seeded = []
@@ -904,8 +921,12 @@ def _subrow_samples(probe, near, far, y, x0, sx, bracket, xtol):
         else:
             seeded.append(u)
             samples += [(v - x0) / sx for v in br]
-    loose += [(ra[i][0], ROW_TIP_BRACKET) for g in ua for i in g]
-    loose += [(rb[k][0], ROW_TIP_BRACKET) for g in ub for k in g]
+    for roots_, groups in ((ra, ua), (rb, ub)):
+        for g in groups:
+            if len(g) == 2:  # a zone (or gap) closing: sample across it densely
+                samples += list(_tip_samples(roots_[g[0]][0], roots_[g[1]][0]))
+            else:
+                loose += [(roots_[i][0], ROW_TIP_BRACKET) for i in g]
     if loose:
         preds = sorted([(u, True) for u, _ in loose] + [(u, False) for u in seeded])
         for u, w in loose:
@@ -914,6 +935,50 @@ def _subrow_samples(probe, near, far, y, x0, sx, bracket, xtol):
         samples += [0.5 * (a[0] + b[0]) for a, b in zip(preds[:-1], preds[1:]) if a[1] or b[1]]
     samples = sorted({min(1.0, max(0.0, u)) for u in samples})
     return x0 + sx * np.array(samples)
+
+
+def _tip_samples(ua: float, ub: float) -> np.ndarray:
+    """Unit-x samples across a zone ``[ua, ub]`` of a neighbouring row that
+    this row may hold only as a sliver: :data:`TIP_SAMPLES` evenly over the
+    zone's centre +- ``TIP_SPAN`` times its width (at least +-``ROW_TIP_BRACKET``):
+    towards its tip a tongue narrows about its centre line, and leans a little."""
+    centre, width = 0.5 * (ua + ub), abs(ub - ua)
+    half = max(ROW_TIP_BRACKET, TIP_SPAN * width)
+    return np.linspace(centre - half, centre + half, TIP_SAMPLES)
+
+
+def _tip_windows(row, neighbour, x0, sx):
+    """The zones (unit-x pairs) of ``neighbour`` with no counterpart on ``row``."""
+    ra = [((r[0] - x0) / sx, r[1], r[3]) for r in row["roots"]]
+    rb = [((r[0] - x0) / sx, r[1], r[3]) for r in neighbour["roots"]]
+    _, _, ub = _match_rows(ra, rb, ROW_PAIR_COST)
+    return [(rb[g[0]][0], rb[g[1]][0]) for g in ub if len(g) == 2]
+
+
+def _tip_task(factory, row, windows, method, tol, options, xtol, x0, sx, scale):
+    """Worker: look on scan row ``row`` for the zones ``windows`` (unit-x pairs) of its neighbours.
+
+    Each is sampled across by :func:`_tip_samples`, and every sign change
+    between those samples is solved.  Returns the new roots (possibly none).
+    """
+    probe = _RowProbe(factory, method, tol, options, scale)
+    new = []
+    for ua, ub in windows:
+        us = _tip_samples(ua, ub)
+        found = _sample_row(probe, row["y"], x0 + sx * np.clip(us, 0.0, 1.0), xtol)["roots"]
+        new += [r for r in found if all(abs(r[0] - q[0]) > 2 * xtol for q in row["roots"] + new)]
+    return {"roots": new, "evaluations": probe.evaluations, "unconverged": probe.unconverged, "cpu": probe.cpu}
+
+
+def _add_roots(row, new) -> bool:
+    """Merge ``new`` roots into ``row`` if the directions still alternate; True if merged."""
+    roots = sorted(row["roots"] + list(new))
+    dirs = [r[1] for r in roots]
+    first_ok = row["left_stable"] is None or not roots or (dirs[0] > 0) == bool(row["left_stable"])
+    if not new or not first_ok or any(a == b for a, b in zip(dirs[:-1], dirs[1:])):
+        return False
+    row["roots"] = roots
+    return True
 
 
 def _subrow_task(factory, start, far, ys, method, tol, options, xtol, x0, sx, bracket, scale):
@@ -992,8 +1057,18 @@ def _column_task(factory, columns, method, tol, options, xtol, scale):
     return {"points": out, "evaluations": probe.evaluations, "unconverged": probe.unconverged, "cpu": probe.cpu}
 
 
+def _thetas(row):
+    return [r[3] for r in row["roots"]]
+
+
 def _match_rows(ra, rb, cost_pair):
-    """Order-preserving matching of two rows' roots ``[(u, direction), ...]`` (unit x).
+    """Order-preserving matching of two rows' roots ``[(u, direction[, theta]), ...]`` (unit x).
+
+    A match costs the x distance plus ``ROW_THETA_COST`` times the
+    difference of the crossing angles ``|theta|`` when both are known: the
+    multiplier leaves the unit circle at about the same angle all along one
+    boundary, and at another angle on the boundary of another zone, which
+    may lie closer in x.
 
     Unmatched roots come in adjacent pairs of one row (a zone that closes
     between the rows), or singly at the row's ends (a zone that leaves
@@ -1017,6 +1092,8 @@ def _match_rows(ra, rb, cost_pair):
                 continue
             if i < na and k < nb and ra[i][1] == rb[k][1]:
                 v = c + abs(ra[i][0] - rb[k][0])
+                if len(ra[i]) > 2 and len(rb[k]) > 2 and math.isfinite(ra[i][2]) and math.isfinite(rb[k][2]):
+                    v += ROW_THETA_COST * abs(abs(ra[i][2]) - abs(rb[k][2]))
                 if v < dp[i + 1, k + 1]:
                     dp[i + 1, k + 1], back[(i + 1, k + 1)] = v, ("m", i, k)
             if i + 1 < na and ra[i][1] != ra[i + 1][1]:
@@ -1096,6 +1173,34 @@ def _trace_rows(factory, x_range, y_range, names, method, tol, options, xtol, ex
     scan_parts = _gather(executor, [(_row_task, factory, y, xs_p, method, tol, options, xtol_abs, (sx, sy), True)
                                     for y in ys_scan for xs_p in pieces])
     scan_out = [_join_pieces(scan_parts[i * len(pieces):(i + 1) * len(pieces)]) for i in range(n_scan)]
+    # tips: a zone on one scan row and not on the next may reach it as a
+    # sliver narrower than the sample spacing; look across it there
+    tip_evals = [0, 0, 0.0]
+    changed, examined = set(range(n_scan)), set()
+    for _ in range(TIP_ROUNDS):
+        jobs = []
+        for j in range(n_scan):
+            windows = []
+            for k in (j - 1, j + 1):
+                if 0 <= k < n_scan and k in changed:
+                    for w in _tip_windows(scan_out[j], scan_out[k], x0, sx):
+                        key = (j, round(w[0], 6), round(w[1], 6))
+                        if key not in examined:
+                            examined.add(key)
+                            windows.append(w)
+            if windows:
+                jobs.append((j, windows))
+        outs = _gather(executor, [(_tip_task, factory, scan_out[j], w, method, tol, options, xtol_abs,
+                                   x0, sx, (sx, sy)) for j, w in jobs])
+        changed = set()
+        for (j, _), o in zip(jobs, outs):
+            for m, k in enumerate(("evaluations", "unconverged", "cpu")):
+                tip_evals[m] += o[k]
+            if _add_roots(scan_out[j], o["roots"]):
+                changed.add(j)
+        if not changed:
+            break
+    scan_out[0].update({k: scan_out[0][k] + v for k, v in zip(("evaluations", "unconverged", "cpu"), tip_evals)})
     t_scan = time.perf_counter() - t_start
     if progress:
         sys.stderr.write(f"trace rows: {n_scan} scan rows, {sum(o['evaluations'] for o in scan_out)} "
@@ -1123,7 +1228,7 @@ def _trace_rows(factory, x_range, y_range, names, method, tol, options, xtol, ex
         timings={"wall": t_scan, "workers": getattr(executor, "_max_workers", 1)})
 
     def unit_roots(o):
-        return [((r[0] - x0) / sx, r[1]) for r in o["roots"]]
+        return [((r[0] - x0) / sx, r[1], r[3]) for r in o["roots"]]
 
     # phase 2: rows between scan rows, sampled only around the roots predicted
     # from the row before and the scan row on the other side; each interval's
