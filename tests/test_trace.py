@@ -248,3 +248,58 @@ def test_match_rows_pairs_and_edges():
     # a zone through the right edge that vanishes: one unmatched root
     matches, ua, ub = _match_rows([(0.1, 1), (0.2, -1), (0.8, 1)], [(0.11, 1), (0.19, -1)], 0.08)
     assert matches == [(0, 0), (1, 1)] and ua == [[2]]
+
+
+def test_match_rows_uses_the_crossing_angle():
+    # The roots of the Fig. 4(d) scan rows at 6 and 8 deg near f0 = 1
+    # (unit x = (f0 - 0.05) / 3.95; |theta| in rad).  Row 6 holds the f1
+    # zone split by a narrow stable gap (0.9995-1.0015); row 8 holds the f1
+    # zone and the (f1+f2)/4 zone (1.2248-1.2776, crossing at 2.5 rad
+    # against 3.1 and 0.4).  By position alone, shifting three roots costs
+    # less than leaving two pairs unmatched, and the gap is matched into the
+    # other zone; with the angles the gap and the other zone are the
+    # unmatched pairs.
+    from hill.trace import _match_rows
+
+    def unit(rows):
+        return [((f0 - 0.05) / 3.95, d, th) for f0, d, th in rows]
+
+    a = unit([(0.9746, 1, 3.137), (0.9995, -1, 3.139), (1.0015, 1, 3.140), (1.0413, -1, 0.378)])
+    b = unit([(0.9556, 1, 3.127), (1.0581, -1, 0.373), (1.2248, 1, 2.464), (1.2776, -1, 2.567)])
+    matches, ua, ub = _match_rows(a, b, 0.08)
+    assert matches == [(0, 0), (3, 1)] and ua == [[1, 2]] and ub == [[2, 3]]
+    matches, _, _ = _match_rows([r[:2] for r in a], [r[:2] for r in b], 0.08)
+    assert matches != [(0, 0), (3, 1)]  # what the angle term is there to prevent
+
+
+def test_rows_follow_narrow_tongues_to_rows_the_regular_samples_miss(monkeypatch):
+    # Mathieu over (a, q): tongue 3 (between b3 and a3, near a = 9) is
+    # 0.43 wide at q = 2.5 but 0.02 at q = 0.9, far narrower than the
+    # regular column spacing (1.0 in a), so only the tip search finds it on
+    # the lower scan rows.  Its traced boundary must reach lower with the
+    # search than without, and every point must still lie on scipy's curves.
+    import hill.trace as T
+
+    def trace():
+        return trace_boundaries(MathieuAQ(), (3.5, 17.5), (0.1, 3.3), names=("a", "q"), algorithm="rows",
+                                rows=(5, 1), columns=15, tol=1e-8, executor=SerialExecutor(), progress=False,
+                                xtol=(POINT_ACCURACY / 14.0, POINT_ACCURACY / 3.2))  # 1e-6 in a and in q
+
+    def lowest_q_of_tongue_3(bounds):
+        return min(b.y.min() for b in bounds if 8.9 < np.median(b.x) < 10.5)
+
+    with_tips = trace()
+    monkeypatch.setattr(T, "TIP_ROUNDS", 0)
+    without = trace()
+    assert lowest_q_of_tongue_3(with_tips) < lowest_q_of_tongue_3(without) - 0.3
+    for b in with_tips:
+        _, err = _point_errors(_swapped(b))
+        assert err.max() < POINT_ACCURACY, err.max()
+
+
+@pytest.mark.parametrize("xtol, algorithm", [((1e-7,), "rows"), ((1e-7, 1e-7), "continuation"),
+                                             (0.0, "rows"), ((1e-7, -1.0), "rows"), ("fine", "rows")])
+def test_bad_xtol_is_refused(xtol, algorithm):
+    with pytest.raises(ValueError, match="xtol must be"):
+        trace_boundaries(MathieuAQ(), (3.5, 17.5), (0.1, 3.3), algorithm=algorithm, xtol=xtol,
+                         executor=SerialExecutor(), progress=False)
