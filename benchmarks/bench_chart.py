@@ -100,6 +100,10 @@ def main(argv=None) -> int:
           f"(scan {traced.timings['scan']:.1f} s, rest {traced.timings['trace']:.1f} s)"
           + (f", {cpu:.1f} s evaluation CPU = {cpu / traced.timings['workers']:.1f} s per worker "
              f"(idle-machine estimate)" if cpu else ""))
+    phases = traced.timings.get("phases")
+    if phases:
+        print("phases ended at: " + ", ".join(f"{k} {v:.1f} s" for k, v in phases.items())
+              + f"; labels and assembly {t_trace - max(phases.values()):.1f} s")
     print(f"settings: {traced.settings}")
     for b in traced:
         print(f"  {len(b.points):4d} points  {b.crossing:>7}  ends {b.ends}  "

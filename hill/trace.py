@@ -783,7 +783,7 @@ class _RowProbe:
         self.cpu += time.process_time() - c0
         self.evaluations += 1
         if result is None:
-            value = (math.nan, FAILED, math.nan, record)
+            value = (math.nan, FAILED, math.nan, record, None)
         else:
             growth, _, code, theta, _, harmonics, _, failed = record
             if failed:
@@ -791,9 +791,104 @@ class _RowProbe:
                 code = CROSSINGS.index(result.crossing)
             elif harmonics > 0:
                 self._seen.append((key[0] / self.scale[0], key[1] / self.scale[1], harmonics))
-            value = (growth - STABILITY_TOL * result.omega, code, abs(theta), record)
+            value = (growth - STABILITY_TOL * result.omega, code, abs(theta), record,
+                     (np.asarray(result.exponents), float(result.omega)))
         self.memo[key] = value
         return value
+
+
+class _NoModel(Exception):
+    """The branch model cannot be built (no exponents at a point)."""
+
+
+def _match_exponents(la, lb, omega):
+    """Permutation ``p`` with ``lb[p[j]]`` the exponent of ``lb`` that continues ``la[j]``."""
+    from scipy.optimize import linear_sum_assignment
+
+    dim = np.abs(lb.imag[None, :] - la.imag[:, None]) % omega
+    dim = np.minimum(dim, omega - dim)
+    cost = np.abs(lb.real[None, :] - la.real[:, None]) + dim
+    _, cols = linear_sum_assignment(cost)
+    return cols
+
+
+def _model_root(P, Q, lo, hi):
+    """Root in (lo, hi) of the max-of-lines model of the indicator through the points P and Q.
+
+    ``P`` and ``Q`` are ``(s, g, exponents, omega)``.  Each exponent of P is
+    joined to its continuation at Q (:func:`_match_exponents`) by a line in
+    its real part; the indicator's model is the largest line minus the
+    stability offset.  That is exact to first order through a kink, where
+    the largest real part passes from one exponent to another.  Returns the
+    model root nearest to the point with the smaller ``|g|``, or None.
+    """
+    (sp, gp, lp, om), (sq, gq, lq, _) = P, Q
+    if sp == sq or lp.shape != lq.shape:
+        return None
+    rq = lq[_match_exponents(lp, lq, om)].real
+    rp = lp.real
+    off = rp.max() - gp  # the stability offset: growth rate minus indicator
+    slope = (rq - rp) / (sq - sp)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cand = sp + (off - rp) / slope
+    cand = cand[np.isfinite(cand) & (cand > lo) & (cand < hi)]
+    if cand.size == 0:
+        return None
+    model = (rp[None, :] + slope[None, :] * (cand[:, None] - sp)).max(axis=1) - off
+    scale = max(abs(gp), abs(gq), 1e-300)
+    ok = cand[np.abs(model) <= 1e-9 * scale]
+    if ok.size == 0:
+        return None
+    ref = sp if abs(gp) <= abs(gq) else sq
+    return float(ok[np.argmin(np.abs(ok - ref))])
+
+
+def _branch_root(probe, pt, a, b, xtol):
+    """Root of the indicator in the bracket [a, b] on a line (``pt(s)`` is the point at ``s``).
+
+    Secant-like on the max-of-lines model (:func:`_model_root`) through the
+    two evaluated points nearest the last estimate; a step that would not
+    move ``xtol`` from the nearest end of the bracket goes ``1.8 xtol`` past
+    it instead, so the bracket closes; a bracket that fails to halve in
+    three steps, or no model root, gives a bisection step.  Returns the
+    midpoint of the final bracket, shorter than ``2 xtol``.  Raises
+    :class:`_NoModel` if a point has no exponents (then ``brentq`` is used).
+    """
+    def point(s):
+        val = probe(*pt(s))
+        if not math.isfinite(val[0]):
+            raise FloatingPointError("indicator not finite")
+        if val[4] is None:
+            raise _NoModel
+        return (s, val[0], val[4][0], val[4][1])
+
+    pa, pb = point(a), point(b)
+    lo, hi = (pa, pb) if pa[1] <= 0 else (pb, pa)  # lo: stable end, hi: unstable end
+    pts = [pa, pb]
+    estimate = 0.5 * (a + b)
+    history = [math.inf] * 3
+    for _ in range(MAX_ROOT_ITERATIONS):
+        width = abs(hi[0] - lo[0])
+        if width <= 2 * xtol:
+            break
+        left, right = min(lo[0], hi[0]), max(lo[0], hi[0])
+        P, Q = sorted(pts, key=lambda q: abs(q[0] - estimate))[:2]
+        r = _model_root(P, Q, left, right)
+        if r is None or width > 0.5 * history[-3]:
+            r = 0.5 * (left + right)
+        near = lo if abs(r - lo[0]) <= abs(r - hi[0]) else hi
+        if abs(r - near[0]) < xtol:
+            r = near[0] + math.copysign(1.8 * xtol, (hi[0] if near is lo else lo[0]) - near[0])
+        r = min(max(r, left + 0.1 * xtol), right - 0.1 * xtol)
+        c = point(r)
+        pts.append(c)
+        estimate = r
+        if c[1] > 0:
+            hi = c
+        else:
+            lo = c
+        history.append(abs(hi[0] - lo[0]))
+    return 0.5 * (lo[0] + hi[0])
 
 
 def _brent_line(probe, fixed, axis, a, b, ga, gb, xtol):
@@ -814,7 +909,10 @@ def _brent_line(probe, fixed, axis, a, b, ga, gb, xtol):
             raise FloatingPointError("indicator not finite")
         return v
 
-    root = brentq(fun, a, b, xtol=xtol, rtol=4 * np.finfo(float).eps, maxiter=MAX_ROOT_ITERATIONS)
+    try:
+        root = _branch_root(probe, pt, a, b, xtol)
+    except _NoModel:
+        root = brentq(fun, a, b, xtol=xtol, rtol=4 * np.finfo(float).eps, maxiter=MAX_ROOT_ITERATIONS)
     # crossing type from the nearest unstable-side evaluation on this line;
     # slope from the nearest evaluations on either side
     best, best_d = (FAILED, math.nan), math.inf
@@ -1244,6 +1342,7 @@ def _trace_rows(factory, x_range, y_range, names, method, tol, options, xtol, ex
                 tasks.append((_subrow_task, factory, start, far, chain, method, tol,
                               options, xtol_abs, x0, sx, ROW_BRACKET, (sx, sy)))
     sub_out = [row for rows_ in _gather(executor, tasks) for row in rows_]
+    t_rows = time.perf_counter() - t_start
     all_rows = sorted(scan_out + sub_out, key=lambda o: o["y"])
     evaluations += sum(o["evaluations"] for o in all_rows)
     unconverged += sum(o["unconverged"] for o in all_rows)
@@ -1317,6 +1416,7 @@ def _trace_rows(factory, x_range, y_range, names, method, tol, options, xtol, ex
     chunks = [[col_jobs[m] for m in c] for c in order]
     col_out = _gather(executor, [(_column_task, factory, c, method, tol, options, xtol_y * sy, (sx, sy))
                                  for c in chunks if c])
+    t_columns = time.perf_counter() - t_start
     col_points = [None] * len(col_jobs)
     for ids, o in zip([o for o in order if o], col_out):
         evaluations += o["evaluations"]
@@ -1377,7 +1477,8 @@ def _trace_rows(factory, x_range, y_range, names, method, tol, options, xtol, ex
                 bwd, _ = walk(start, rest[0])
                 seq = bwd[::-1] + seq
         chains.append((seq, closed))
-    return chains, chart, evaluations, unconverged, t_scan, len(all_rows), len(col_jobs), cpu
+    phases = {"scan": t_scan, "rows": t_rows, "columns": t_columns}
+    return chains, chart, evaluations, unconverged, phases, len(all_rows), len(col_jobs), cpu
 
 
 # ------------------------------------------------------------------ driver
@@ -1672,7 +1773,7 @@ def _rows_result(factory, x_range, y_range, names, method, tol, options, xtol, e
     n_scan, n_sub = (int(n) for n in rows)
     if n_scan < 2 or n_sub < 0 or int(columns) < 2:
         raise ValueError(f"rows must be (>= 2, >= 0) and columns >= 2, got {rows!r}, {columns!r}")
-    chains, chart, evaluations, unconverged, t_scan, n_rows, n_cols, cpu = _trace_rows(
+    chains, chart, evaluations, unconverged, phases, n_rows, n_cols, cpu = _trace_rows(
         factory, x_range, y_range, names, method, tol, options, xtol, executor, (n_scan, n_sub),
         int(columns), hints, progress, t_start)
     label_fn = labeler or getattr(factory, "label", None)
@@ -1684,8 +1785,11 @@ def _rows_result(factory, x_range, y_range, names, method, tol, options, xtol, e
                                          [q[3] for q in seq], closed, ends,
                                          {"evaluations": 0, "unconverged": 0}, label_fn))
     wall = time.perf_counter() - t_start
+    t_scan = phases["scan"]
+    # seconds since the start at which each phase ended (scan rows with their
+    # tip search, rows between, column solves; labels and assembly after)
     timings = {"scan": t_scan, "trace": wall - t_scan, "wall": wall, "workers": workers,
-               "evaluation_cpu": cpu}
+               "evaluation_cpu": cpu, "phases": phases}
     settings = {"algorithm": "rows", "rows": (n_scan, n_sub), "row_count": n_rows, "columns": int(columns),
                 "column_solves": n_cols, "method": method, "tol": tol, "xtol": xtol,
                 "unconverged": unconverged, **options}
