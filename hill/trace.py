@@ -813,7 +813,7 @@ def _match_exponents(la, lb, omega):
 
 
 def _model_root(P, Q, lo, hi):
-    """Root in (lo, hi) of the max-of-lines model of the indicator through the points P and Q.
+    """Root in [lo, hi] of the max-of-lines model of the indicator through the points P and Q.
 
     ``P`` and ``Q`` are ``(s, g, exponents, omega)``.  Each exponent of P is
     joined to its continuation at Q (:func:`_match_exponents`) by a line in
@@ -831,7 +831,7 @@ def _model_root(P, Q, lo, hi):
     slope = (rq - rp) / (sq - sp)
     with np.errstate(divide="ignore", invalid="ignore"):
         cand = sp + (off - rp) / slope
-    cand = cand[np.isfinite(cand) & (cand > lo) & (cand < hi)]
+    cand = cand[np.isfinite(cand) & (cand >= lo) & (cand <= hi)]
     if cand.size == 0:
         return None
     model = (rp[None, :] + slope[None, :] * (cand[:, None] - sp)).max(axis=1) - off

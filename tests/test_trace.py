@@ -303,3 +303,51 @@ def test_bad_xtol_is_refused(xtol, algorithm):
     with pytest.raises(ValueError, match="xtol must be"):
         trace_boundaries(MathieuAQ(), (3.5, 17.5), (0.1, 3.3), algorithm=algorithm, xtol=xtol,
                          executor=SerialExecutor(), progress=False)
+
+
+class _FakeProbe:
+    """A probe on the line y = 0 whose exponents are given functions of x."""
+
+    def __init__(self, exponents, omega=2.0):
+        self.exponents, self.omega, self.memo = exponents, omega, {}
+
+    def __call__(self, x, y):
+        key = (float(x), float(y))
+        if key not in self.memo:
+            lam = np.asarray(self.exponents(key[0]), complex)
+            g = lam.real.max() - hill.result.STABILITY_TOL * self.omega
+            self.memo[key] = (g, 2, 1.0, None, (lam, self.omega))
+        return self.memo[key]
+
+
+@pytest.mark.parametrize("kind", ["kink", "sqrt"])
+def test_branch_root_through_a_kink_and_a_collision(kind):
+    # "kink": a flat exponent at -1e-4 and a steep one, 50 (x - 0.3), that
+    # overtakes it just before crossing zero; the largest real part is
+    # kinked at x = 0.299998, 2e-6 before the root.  The max-of-lines model
+    # is exact for this, so the root is found in a few evaluations.
+    # "sqrt": a -1 collision at x_b = 0.3 with damping 1e-4: real parts
+    # -1e-4 +- sqrt(0.01 (x - x_b)) on the unstable side, equal before; the
+    # root is at x_b + 1e-6.  Either way the result must be within xtol of
+    # the exact root and the bracket must not need more than bisection would.
+    from hill.trace import _branch_root
+
+    off = hill.result.STABILITY_TOL * 2.0
+    if kind == "kink":
+        def lam(x):
+            return [-1e-4 + 1j, 50.0 * (x - 0.3) - 0.3j]
+        exact = 0.3 + off / 50.0
+    else:
+        def lam(x):
+            d = x - 0.3
+            if d <= 0:
+                return [-1e-4 + 1j * (1 - np.sqrt(-0.01 * d)), -1e-4 + 1j * (1 + np.sqrt(-0.01 * d))]
+            return [-1e-4 + np.sqrt(0.01 * d) + 1j, -1e-4 - np.sqrt(0.01 * d) + 1j]
+        exact = 0.3 + (1e-4 + off) ** 2 / 0.01
+    probe = _FakeProbe(lam)
+    xtol = 1e-9
+    root = _branch_root(probe, lambda s: (s, 0.0), 0.2, 0.5, xtol)
+    assert abs(root - exact) <= xtol
+    bisection = math.ceil(math.log2(0.3 / (2 * xtol)))
+    n = len(probe.memo) - 2
+    assert n <= (6 if kind == "kink" else bisection), n
