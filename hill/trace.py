@@ -1768,6 +1768,14 @@ def _make_boundary(points, axes, codes, thetas, closed, ends, info, label_fn):
     return b
 
 
+def _safe_label(label_fn, boundary):
+    """Worker: ``(label, "")``, or ``("", reason)`` if labelling failed."""
+    try:
+        return label_fn(boundary), ""
+    except Exception as exc:  # a labelling problem must not lose the curves
+        return "", f"{type(exc).__name__}: {exc}"
+
+
 def _rows_result(factory, x_range, y_range, names, method, tol, options, xtol, executor, rows,
                  columns, hints, progress, t_start, workers, labeler):
     n_scan, n_sub = (int(n) for n in rows)
@@ -1783,7 +1791,22 @@ def _rows_result(factory, x_range, y_range, names, method, tol, options, xtol, e
         ends = ("closed", "closed") if closed else ("edge", "edge")
         boundaries.append(_make_boundary(pts, [q[1] for q in seq], [q[2] for q in seq],
                                          [q[3] for q in seq], closed, ends,
-                                         {"evaluations": 0, "unconverged": 0}, label_fn))
+                                         {"evaluations": 0, "unconverged": 0}, None))
+    if label_fn is not None and boundaries:
+        # each label analyses the system once: on the executor, in parallel,
+        # unless the labeler cannot travel to a worker (a lambda, say)
+        import pickle
+
+        try:
+            pickle.dumps(label_fn)
+            labels = _gather(executor, [(_safe_label, label_fn, b) for b in boundaries])
+        except (pickle.PicklingError, AttributeError, TypeError):
+            labels = [_safe_label(label_fn, b) for b in boundaries]
+        for i, (label, error) in enumerate(labels):
+            if error:
+                warnings.warn(f"could not label a boundary: {error}", RuntimeWarning, stacklevel=3)
+            else:
+                boundaries[i] = boundaries[i].with_label(label)
     wall = time.perf_counter() - t_start
     t_scan = phases["scan"]
     # seconds since the start at which each phase ended (scan rows with their

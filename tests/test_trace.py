@@ -351,3 +351,24 @@ def test_branch_root_through_a_kink_and_a_collision(kind):
     bisection = math.ceil(math.log2(0.3 / (2 * xtol)))
     n = len(probe.memo) - 2
     assert n <= (6 if kind == "kink" else bisection), n
+
+
+def test_rows_labels_with_a_local_labeler_and_a_failing_one():
+    # Labels run on the executor when the labeler pickles; a lambda does
+    # not, and must still label (in the calling process).  A labeler that
+    # raises leaves the curves unlabelled, with a warning, never lost.
+    from concurrent.futures import ProcessPoolExecutor
+
+    kw = dict(names=("a", "q"), algorithm="rows", rows=(3, 0), columns=12, tol=1e-8, progress=False)
+    with ProcessPoolExecutor(2) as ex:
+        got = trace_boundaries(MathieuAQ(), (3.5, 10.0), (1.0, 3.0), executor=ex,
+                               labeler=lambda b: f"tongue {b.crossing}", **kw)
+    assert got and all(b.label == f"tongue {b.crossing}" for b in got)
+
+    def broken(b):
+        raise KeyError("no model")
+
+    with pytest.warns(RuntimeWarning, match="could not label a boundary"):
+        got = trace_boundaries(MathieuAQ(), (3.5, 10.0), (1.0, 3.0), executor=SerialExecutor(),
+                               labeler=broken, **kw)
+    assert got and all(b.label == "" for b in got)
