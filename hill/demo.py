@@ -31,6 +31,7 @@ import numpy as np
 
 from .models import Driveline
 from .solver import analyze
+from .trace import ROW_COLUMNS, ROW_SCAN_ROWS, ROW_SUBROWS
 
 #: Shaft speeds shown: a subcritical point, the first torsion-bending zone
 #: (f_phi + f1)/2, the bending-bending zone near f1, a point between zones,
@@ -42,10 +43,11 @@ SPEEDS = (0.3, 0.5625, 1.0, 1.5, 2.0625)
 CHART_GRID = (80, 11)
 
 #: Row tracer settings for the demo: scan rows and rows between them, and
-#: speed samples per scan row (about 40 s on two cores; see docs/charts.md
-#: for the settings that meet the 0.5% agreement target).
-TRACE_ROWS = (5, 1)
-TRACE_COLUMNS = 40
+#: speed samples per scan row: the tracer's defaults, as benchmarked in
+#: docs/charts.md (about 30 s on two cores; 0.20% of a 400 x 100 grid's
+#: cells disagree).
+TRACE_ROWS = (ROW_SCAN_ROWS, ROW_SUBROWS)
+TRACE_COLUMNS = ROW_COLUMNS
 
 
 def run(driveline: Driveline, speeds=SPEEDS, out=sys.stdout) -> list[dict]:
@@ -141,8 +143,10 @@ def fig4d(out: Path, grid=CHART_GRID, progress: bool = True, trace=True):
         from .trace import trace_boundaries
 
         rows, columns = (TRACE_ROWS, TRACE_COLUMNS) if trace is True else trace
+        # points accurate to 1e-6 in f0 and in degrees (xtol is a fraction of each range)
         boundaries = trace_boundaries(factory, (0.05, 4.0), (0.0, 10.0), algorithm="rows", rows=rows,
-                                      columns=columns, tol=1e-6, progress=progress)
+                                      columns=columns, tol=1e-6, xtol=(1e-6 / 3.95, 1e-6 / 10.0),
+                                      progress=progress)
     out.mkdir(parents=True, exist_ok=True)
     chart.save(out / "fig4d.npz")
     with open(out / "fig4d_boundaries.csv", "w") as fh:

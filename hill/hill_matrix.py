@@ -134,31 +134,13 @@ def _state_coefficients(system: PeriodicSystem):
     return A, Bm
 
 
-def _real_basis_transform(N: int) -> np.ndarray:
-    """Unitary ``T`` with exponential coords = T @ real (cos/sin) coords.
-
-    Real-basis order: ``[k=0, c_1, s_1, c_2, s_2, ...]``; exponential order
-    ``k = -N..N``.  For a real signal ``Y_{-k} = conj(Y_k)`` the real
-    coordinates are real.
-    """
-    K = 2 * N + 1
-    T = np.zeros((K, K), dtype=complex)
-    T[N, 0] = 1.0
-    r = 1.0 / np.sqrt(2.0)
-    for k in range(1, N + 1):
-        T[N + k, 2 * k - 1] = r
-        T[N - k, 2 * k - 1] = r
-        T[N + k, 2 * k] = -1j * r
-        T[N - k, 2 * k] = 1j * r
-    return T
-
-
 def _real_rows(X: np.ndarray, N: int, s: int) -> np.ndarray:
     """``(T^H (x) I_s) @ X``: exponential row blocks ``k = -N..N`` to real ones.
 
-    Real block order ``[0, c_1, s_1, c_2, s_2, ...]`` (see
-    :func:`_real_basis_transform`): ``c_k = (Y_k + Y_-k) / sqrt 2``,
-    ``s_k = i (Y_k - Y_-k) / sqrt 2``.
+    Real block order ``[0, c_1, s_1, c_2, s_2, ...]``: ``c_k = (Y_k + Y_-k) / sqrt 2``,
+    ``s_k = i (Y_k - Y_-k) / sqrt 2``.  ``T`` is the unitary matrix with
+    exponential coordinates = ``T`` @ real coordinates; a real signal
+    (``Y_-k = conj(Y_k)``) has real coordinates.
     """
     X3 = X.reshape(2 * N + 1, s, -1)
     k = np.arange(1, N + 1)

@@ -3,12 +3,28 @@
 import numpy as np
 import pytest
 
-from hill.hill_matrix import _exponential_rows, _real_basis_transform, _real_cols, _real_rows
+from hill.hill_matrix import _exponential_rows, _real_cols, _real_rows
+
+
+def _real_basis_transform(N: int) -> np.ndarray:
+    """The definition: unitary ``T`` with exponential coordinates (``k = -N..N``)
+    = ``T`` @ real ones ``[k=0, c_1, s_1, c_2, s_2, ...]``, where
+    ``exp(i k w t) = (cos k w t + i sin k w t)``, so ``Y_{+-k} = (c_k -+ i s_k) / sqrt 2``."""
+    K = 2 * N + 1
+    T = np.zeros((K, K), dtype=complex)
+    T[N, 0] = 1.0
+    r = 1.0 / np.sqrt(2.0)
+    for k in range(1, N + 1):
+        T[N + k, 2 * k - 1] = r
+        T[N - k, 2 * k - 1] = r
+        T[N + k, 2 * k] = -1j * r
+        T[N - k, 2 * k] = 1j * r
+    return T
 
 
 @pytest.mark.parametrize("N, s", [(1, 1), (3, 2), (5, 4)])
 def test_fast_transforms_equal_the_kronecker_products(N, s):
-    # _real_basis_transform is the definition: exponential = T @ real.  The
+    # _real_basis_transform (above) is the definition: exponential = T @ real.  The
     # fast transforms must equal the dense products with T (x) I_s to
     # rounding (entries O(1), so 1e-14 absolute).
     rng = np.random.default_rng(N * 10 + s)
