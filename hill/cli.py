@@ -97,14 +97,19 @@ is the horizontal axis.  A range starting with '-' needs '=': --offset-deg=-5:5:
 Writes OUT.png (the chart), OUT.npz (hill.chart.StabilityChart.load) and OUT.csv.""",
     "trace": """\
 examples:
-  # the boundaries of Fig. 4(d), seeded by a 40 x 6 scan
+  # the boundaries of Fig. 4(d) by the row tracer (about 30 s on two cores)
+  hill trace --f0 0.05:4 --offset-deg 0:10 --c-d 0.004 --algorithm rows --out fig4d-trace
+
+  # the same by continuation, seeded by a 40 x 6 scan
   hill trace --f0 0.05:4:40 --offset-deg 0:10:6 --c-d 0.004 --out fig4d-trace
 
   # Mathieu's transition curves from a system file
   hill trace --system mathieu.json --x "K.1.cos[0][0]=0:-10:9" --y "K.0[0][0]=-1:6:8"
 
-The COUNT of each range is the coarse scan resolution along that axis.
-Writes OUT.png, OUT.csv (boundary, point, x, y) and OUT.json (polylines).""",
+With continuation (the default) the COUNT of each range is the coarse scan
+resolution along that axis; the row tracer ignores it and takes --rows and
+--columns.  Writes OUT.png, OUT.csv (boundary, point, x, y) and OUT.json
+(polylines).""",
     "table": """\
 examples:
   # Eq. 28 candidates between f0 = 0.05 and 4, verified at 6 deg, c_d = 0.004
@@ -239,7 +244,15 @@ def build_parser() -> argparse.ArgumentParser:
     _add_run_options(p)
     p.add_argument("--out", default="trace", metavar="PREFIX", help="output file prefix (default 'trace')")
     p.add_argument("--xtol", type=float, default=None,
-                   help="corrector tolerance, fraction of the axis range (default 1e-8)")
+                   help="corrector tolerance, fraction of the axis range "
+                        "(default 1e-8 for continuation, 1e-7 for rows)")
+    p.add_argument("--algorithm", choices=("continuation", "rows"), default="continuation",
+                   help="continuation (any curve shape) or rows (curves that are graphs over y, "
+                        "like the driveline's tongues; much faster there)")
+    p.add_argument("--rows", type=int, nargs=2, default=None, metavar=("SCAN", "BETWEEN"),
+                   help="row tracer: scan rows, and rows between two scan rows (default 6 2)")
+    p.add_argument("--columns", type=int, default=None, metavar="N",
+                   help="row tracer: regular samples per scan row (default 60)")
     p.add_argument("--format", choices=("text", "json"), default="text")
     p.set_defaults(run=_run_trace)
 
@@ -662,7 +675,8 @@ def _makedirs(prefix: str) -> None:
 
 # ------------------------------------------------------------------- trace
 def _run_trace(args, out) -> int:
-    from .trace import DEFAULT_SCAN, DEFAULT_XTOL, trace_boundaries
+    from .trace import DEFAULT_ROW_XTOL, DEFAULT_SCAN, DEFAULT_XTOL, ROW_COLUMNS, ROW_SCAN_ROWS, ROW_SUBROWS
+    from .trace import trace_boundaries
 
     _check_common(args)
     if args.system:
@@ -673,11 +687,22 @@ def _run_trace(args, out) -> int:
     scan = (xr.count or DEFAULT_SCAN[0], yr.count or DEFAULT_SCAN[1])
     x_range = (min(xr.start, xr.stop), max(xr.start, xr.stop))
     y_range = (min(yr.start, yr.stop), max(yr.start, yr.stop))
+    rows_kw = {}
+    if args.algorithm == "rows":
+        rows_kw = {"algorithm": "rows", "rows": tuple(args.rows or (ROW_SCAN_ROWS, ROW_SUBROWS)),
+                   "columns": args.columns or ROW_COLUMNS}
+        if rows_kw["rows"][0] < 2 or rows_kw["rows"][1] < 0 or rows_kw["columns"] < 2:
+            raise CliError(f"--rows needs SCAN >= 2 and BETWEEN >= 0, --columns >= 2; got "
+                            f"{rows_kw['rows']} and {rows_kw['columns']}")
+    elif args.rows is not None or args.columns is not None:
+        raise CliError("--rows and --columns belong to --algorithm rows")
+    default_xtol = DEFAULT_ROW_XTOL if args.algorithm == "rows" else DEFAULT_XTOL
     with _executor(args.jobs) as ex:
         traced = trace_boundaries(factory, x_range, y_range, names=(xn, yn), scan=scan,
                                   method=args.method, tol=args.tol,
                                   options=_analyzer_options(args, args.method),
-                                  xtol=args.xtol or DEFAULT_XTOL, executor=ex, progress=not args.quiet)
+                                  xtol=args.xtol or default_xtol, executor=ex, progress=not args.quiet,
+                                  **rows_kw)
     files = {"png": f"{args.out}.png", "csv": f"{args.out}.csv", "json": f"{args.out}.json"}
     _makedirs(args.out)
     lines = [{"index": k, "label": b.label, "crossing": b.crossing, "theta": b.theta, "closed": b.closed,

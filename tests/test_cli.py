@@ -208,6 +208,34 @@ def test_trace_system_file_follows_mathieu_curves(tmp_path, mathieu_file, capsys
     assert (tmp_path / "t.png").stat().st_size > 0
 
 
+def test_trace_rows_algorithm_follows_mathieu_curves(tmp_path, mathieu_file, capsys):
+    # The row tracer wants curves that are graphs over y: a on x, q on y.
+    # Its default xtol (1e-7 of the 6.5-wide a range) and tol 1e-8 put the
+    # points within 1e-6 of scipy's curves; 1e-5 leaves room for the
+    # column solves, which err in q (slope da/dq up to ~3 here).
+    prefix = tmp_path / "r"
+    status, out, err = run(["trace", "--system", str(mathieu_file), "--x", "K.0[0][0]=0.5:7:3",
+                            "--y", "K.1.cos[0][0]=-0.5:-3:3", "--algorithm", "rows", "--rows", "4", "1",
+                            "--columns", "16", "--jobs", "1", "--quiet", "--out", str(prefix),
+                            "--format", "json"], capsys)
+    assert status == 0, err
+    rec = strict_json(out)
+    assert rec["boundaries"] and rec["timings"]["phases"]
+    pts = np.array([p for b in rec["boundaries"] for p in b["points"]])
+    a, q = pts[:, 0], -pts[:, 1] / 2
+    curves = np.array([scipy.special.mathieu_a(m, q) for m in (0, 1, 2)]
+                      + [scipy.special.mathieu_b(m, q) for m in (1, 2, 3)])
+    assert np.abs(curves - a).min(axis=0).max() < 1e-5
+
+
+@pytest.mark.parametrize("extra, message", [(["--algorithm", "rows", "--rows", "1", "2"], "--rows needs"),
+                                            (["--rows", "4", "1"], "belong to --algorithm rows")])
+def test_trace_rows_options_are_checked(mathieu_file, capsys, extra, message):
+    status, out, err = run(["trace", "--system", str(mathieu_file), "--x", "K.0[0][0]=0.5:7:3",
+                            "--y", "K.1.cos[0][0]=-0.5:-3:3", "--jobs", "1", "--quiet"] + extra, capsys)
+    assert status == 1 and message in err and len(err.strip().splitlines()) == 1
+
+
 # ------------------------------------------------------------------- table
 def test_table_prediction_records_match_library(capsys):
     from hill.resonance import predict
