@@ -43,6 +43,12 @@ __all__ = [
 #: speed) when its root lies within this fraction of ``max(f0, 1)`` of it.
 LABEL_TOLERANCE = 0.04
 
+#: Axes whose zero is the aligned, unloaded shaft: a boundary is labelled
+#: whirl only if its root lies at zero of such an axis (within WHIRL_ZERO,
+#: in the axis' units).
+WHIRL_FREE_AXES = ("offset_deg", "delta_deg", "gamma_deg", "tau_frac")
+WHIRL_ZERO = 1e-6
+
 #: Format tag written into saved charts.
 CHART_FORMAT = "hill.StabilityChart/1"
 
@@ -522,8 +528,13 @@ class DrivelineFactory:
         Only when ``f0`` is an axis.  The curve's *root* is its point of
         smallest other parameter (tongues open from zero misalignment or
         torque).  The label is ``"whirl"`` if the root lies within
-        :data:`LABEL_TOLERANCE` of the nominal whirl speed ``f_w`` (Eq. 24).
-        Otherwise the candidates are the Eq. 28 speeds
+        :data:`LABEL_TOLERANCE` of the nominal whirl speed ``f_w`` (Eq. 24)
+        and, when the other axis is a misalignment angle or the torque, at
+        zero of it: whirl is an instability of the aligned, unloaded shaft,
+        and a zone that closes above zero misalignment is a parametric one
+        even above ``f_w`` (on Fig. 4(d) the (f_phi+f2)/2 zone touches down
+        at 1.6 deg, f0 = 2.07, above the whirl zone, which misalignment
+        closes at 1.2 deg).  Otherwise the candidates are the Eq. 28 speeds
         (:func:`hill.resonance.predict`, ``k <= 2``) within that distance of
         the root; the system is analysed at the root and the resonant energy
         shares of the crossing exponent's eigenvector
@@ -552,7 +563,9 @@ class DrivelineFactory:
             f_w = model.replace(delta=0.0, gamma=0.0, tau=0.0).whirl_speeds().f_w
         except Exception:  # the label is a convenience; never fail on it
             f_w = math.inf
-        if abs(f0 - f_w) < tolerance:
+        other = self.y if k == 0 else self.x
+        at_zero = other not in WHIRL_FREE_AXES or abs(float(root[1 - k])) <= WHIRL_ZERO
+        if abs(f0 - f_w) < tolerance and at_zero:
             return "whirl"
         from .resonance import predict
         from .resonance.verify import mode_shares

@@ -207,3 +207,19 @@ def test_sweep_key_does_not_depend_on_model_caches():
     factory(0.5, 1.0)
     model.system(0.7)
     assert sweep_key(factory, points, "hill", 1e-8, {}, 4) == before
+
+
+def test_driveline_label_whirl_only_for_zones_of_the_aligned_shaft():
+    # Fig. 4(d) (c_d = 0.004, f_w = 2.0): the whirl zone reaches zero
+    # misalignment just above f_w; misalignment closes it at 1.2 deg, and
+    # the zone above it touches down at 1.61 deg, f0 = 2.066 (traced points),
+    # which is the (f_phi+f2)/2 combination zone (Eq. 28: 2.0621), not whirl,
+    # although it lies within the label tolerance of f_w.
+    from hill.trace import Boundary
+
+    fac = driveline_factory(c_d=0.004)
+    whirl = Boundary(points=[[2.0006, 0.0], [2.2, 0.9], [3.0, 1.1]], crossing="complex", theta=0.2)
+    upper = Boundary(points=[[2.03, 4.0], [2.0661, 1.61], [2.2, 6.9]], crossing="complex", theta=0.2)
+    assert fac.label(whirl) == "whirl"
+    label = fac.label(upper)
+    assert label != "whirl" and label.startswith("(f_phi+f2)/2"), label
