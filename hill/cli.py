@@ -713,9 +713,12 @@ def _run_trace(args, out) -> int:
         for k, b in enumerate(traced):
             for i, (x, y) in enumerate(b.points):
                 w.writerow([k, i, repr(float(x)), repr(float(y)), b.crossing, b.label])
-    summary = {"x_name": xn, "y_name": yn, "x_range": x_range, "y_range": y_range, "scan": scan,
+    summary = {"x_name": xn, "y_name": yn, "x_range": x_range, "y_range": y_range,
+               "algorithm": args.algorithm, "settings": traced.settings,
                "evaluations": traced.evaluations, "timings": traced.timings, "boundaries": lines,
                "files": files}
+    if args.algorithm == "continuation":
+        summary["scan"] = scan
     with open(files["json"], "w") as fh:
         _dump_json(summary, fh)
     _plot(lambda ax: traced.scan.plot(ax=ax, boundaries=traced,
@@ -724,8 +727,10 @@ def _run_trace(args, out) -> int:
     if args.format == "json":
         _dump_json(summary, out)
     else:
+        how = (f"scan {scan[0]} x {scan[1]}" if args.algorithm == "continuation" else
+               f"rows: {rows_kw['rows'][0]} scan, {rows_kw['rows'][1]} between, {rows_kw['columns']} columns")
         print(f"traced {len(traced)} boundaries over {xn} x {yn}: {traced.evaluations} evaluations "
-              f"(scan {scan[0]} x {scan[1]}), {traced.timings['wall']:.1f} s", file=out)
+              f"({how}), {traced.timings['wall']:.1f} s", file=out)
         for k, b in enumerate(traced):
             label = f"  [{b.label}]" if b.label else ""
             print(f"  {k}: {len(b.points)} points, crossing {b.crossing}, {xn} {b.x.min():.4g}..{b.x.max():.4g}, "
