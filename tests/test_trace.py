@@ -372,3 +372,42 @@ def test_rows_labels_with_a_local_labeler_and_a_failing_one():
         got = trace_boundaries(MathieuAQ(), (3.5, 10.0), (1.0, 3.0), executor=SerialExecutor(),
                                labeler=broken, **kw)
     assert got and all(b.label == "" for b in got)
+
+
+@pytest.fixture(scope="module")
+def torsion_bending_tongue():
+    # The first torsion-bending zone of Fig. 4(d), (f_phi+f1)/2 at f0 = 0.5624
+    # (Eq. 29), in a window around it.
+    from hill.chart import driveline_factory
+
+    fac = driveline_factory(c_d=0.004)
+    return fac, trace_boundaries(fac, (0.50, 0.64), (0.0, 10.0), algorithm="rows", rows=(4, 1), columns=16,
+                                 tol=1e-6, xtol=(1e-6 / 0.14, 1e-6 / 10.0), progress=False)
+
+
+def test_rows_driveline_tongue_is_labelled_and_its_tip_found(torsion_bending_tongue):
+    _, bounds = torsion_bending_tongue
+    assert [b.label for b in bounds] == ["(f_phi+f1)/2, torsion-bending"]
+    b = bounds[0]
+    # one polyline up one side and down the other; the tip lies between the
+    # rows at 0 and 3.3 deg (the paper's Fig. 4(d) shows the zone from
+    # below 1 deg; docs/model.md: unstable at 1 deg)
+    assert b.ends == ("edge", "edge") and 0.0 < b.y.min() < 1.0
+    assert 0.53 < b.x.min() < b.x.max() < 0.60
+
+
+def test_rows_driveline_boundary_agrees_with_the_time_domain(torsion_bending_tongue):
+    # Independent check of traced row roots: the monodromy matrix (DOP853)
+    # must give opposite verdicts 1e-4 either side in f0.  Across this zone's
+    # boundary the growth rate changes by ~0.004 per unit f0 (the slopes the
+    # tracer records), i.e. by 4e-7 over 1e-4, far above the reference's own
+    # error (~1e-10) and its offset STABILITY_TOL * omega (~1e-9); and 1e-4 is
+    # far above the traced accuracy (1e-6).  So the check fails only if a
+    # root is wrong.
+    fac, bounds = torsion_bending_tongue
+    b = bounds[0]
+    rows = [i for i in range(len(b.points)) if b.corrected[i] == 0]
+    for i in rows[:: max(1, len(rows) // 4)]:
+        f0, off = b.points[i]
+        verdicts = [floquet_ref.analyze(fac(f0 + d, off)).stable for d in (-1e-4, 1e-4)]
+        assert verdicts[0] != verdicts[1], (f0, off)
