@@ -891,10 +891,11 @@ def _branch_root(probe, pt, a, b, xtol):
     return 0.5 * (lo[0] + hi[0])
 
 
-def _brent_line(probe, fixed, axis, a, b, ga, gb, xtol):
+def _line_root(probe, fixed, axis, a, b, ga, gb, xtol):
     """Root of the indicator between ``a`` and ``b`` along ``axis`` (the other coordinate ``fixed``).
 
-    Returns ``(root, crossing code, theta, slope)``; ``slope`` is the
+    Solved by :func:`_branch_root`, or by ``brentq`` when the method gives
+    no exponents.  Returns ``(root, crossing code, theta, slope)``; ``slope`` is the
     indicator's slope across the root, from the nearest evaluations on either
     side of it on this line.
     """
@@ -1102,7 +1103,7 @@ def _sample_row(probe, y, xs, xtol, records=False):
     for (xa, ga), (xb, gb) in zip(good[:-1], good[1:]):
         if (ga > 0) != (gb > 0):
             try:
-                r, code, theta, slope = _brent_line(probe, y, 0, xa, xb, ga, gb, xtol)
+                r, code, theta, slope = _line_root(probe, y, 0, xa, xb, ga, gb, xtol)
             except (FloatingPointError, ValueError, RuntimeError):
                 continue
             roots.append((r, 1 if gb > 0 else -1, code, theta, slope))
@@ -1146,7 +1147,7 @@ def _column_task(factory, columns, method, tol, options, xtol, scale):
             out.append(None)
             continue
         try:
-            root, code, theta, gy = _brent_line(probe, x, 1, a, b, ga, gb, xtol)
+            root, code, theta, gy = _line_root(probe, x, 1, a, b, ga, gb, xtol)
         except (FloatingPointError, ValueError, RuntimeError):
             out.append(None)
             continue
