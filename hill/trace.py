@@ -823,7 +823,7 @@ def _model_root(P, Q, lo, hi):
     model root nearest to the point with the smaller ``|g|``, or None.
     """
     (sp, gp, lp, om), (sq, gq, lq, _) = P, Q
-    if sp == sq or lp.shape != lq.shape:
+    if sp == sq or lp.shape != lq.shape or not (np.isfinite(lp).all() and np.isfinite(lq).all()):
         return None
     rq = lq[_match_exponents(lp, lq, om)].real
     rp = lp.real
