@@ -1245,9 +1245,16 @@ def _hint_columns(factory, x_range, y_range) -> list:
     return sorted({float(r.f0) for r in rows if x_range[0] < r.f0 < x_range[1]})
 
 
-def _gather(executor, tasks):
-    futures = [executor.submit(*t) for t in tasks]
-    return [f.result() for f in futures]
+def _gather(executor, tasks, costs=None):
+    """Run ``tasks`` (``(fn, *args)``) on ``executor``; results in task order.
+
+    With ``costs`` (estimates, any scale) the costliest are submitted first,
+    so that the last tasks to finish are short ones (fewer idle workers at
+    the end of a phase).
+    """
+    order = range(len(tasks)) if costs is None else sorted(range(len(tasks)), key=lambda i: -costs[i])
+    futures = {i: executor.submit(*tasks[i]) for i in order}
+    return [futures[i].result() for i in range(len(tasks))]
 
 
 def _trace_rows(factory, x_range, y_range, names, method, tol, options, xtol, executor,
@@ -1290,7 +1297,7 @@ def _trace_rows(factory, x_range, y_range, names, method, tol, options, xtol, ex
             if windows:
                 jobs.append((j, windows))
         outs = _gather(executor, [(_tip_task, factory, scan_out[j], w, method, tol, options, xtol_abs,
-                                   x0, sx, (sx, sy)) for j, w in jobs])
+                                   x0, sx, (sx, sy)) for j, w in jobs], [len(w) for _, w in jobs])
         changed = set()
         for (j, _), o in zip(jobs, outs):
             for m, k in enumerate(("evaluations", "unconverged", "cpu")):
@@ -1342,7 +1349,9 @@ def _trace_rows(factory, x_range, y_range, names, method, tol, options, xtol, ex
             if chain:
                 tasks.append((_subrow_task, factory, start, far, chain, method, tol,
                               options, xtol_abs, x0, sx, ROW_BRACKET, (sx, sy)))
-    sub_out = [row for rows_ in _gather(executor, tasks) for row in rows_]
+    # cost of a chain: its rows times the roots predicted on them
+    costs = [len(t[4]) * (len(t[2]["roots"]) + len(t[3]["roots"]) + 2) for t in tasks]
+    sub_out = [row for rows_ in _gather(executor, tasks, costs) for row in rows_]
     t_rows = time.perf_counter() - t_start
     all_rows = sorted(scan_out + sub_out, key=lambda o: o["y"])
     evaluations += sum(o["evaluations"] for o in all_rows)
