@@ -741,6 +741,22 @@ ROW_THETA_COST = 0.05
 ROW_CHORD = 0.02
 
 
+#: Certification of a root: rounds of refinement of the two evaluations
+#: that bracket it, each refined to this fraction of its indicator value
+#: (so that its error estimate settles its sign), but not below the floor,
+#: where rounding dominates any truncation.
+CERTIFY_ROUNDS = 4
+CERTIFY_FRACTION = 0.1
+CERTIFY_FLOOR = 1e-12
+
+#: Counters every row-tracer task returns (summed over tasks).
+COUNTERS = ("evaluations", "unconverged", "uncertified", "cpu")
+
+
+def _counters(probe) -> dict:
+    return {k: getattr(probe, k) for k in COUNTERS}
+
+
 class _RowProbe:
     """Indicator along lines of a factory, with a memo; lives in a worker.
 
@@ -759,6 +775,7 @@ class _RowProbe:
         self.memo = {}
         self.evaluations = 0
         self.unconverged = 0
+        self.uncertified = 0
         self.cpu = 0.0
         self.scale = (float(scale[0]) or 1.0, float(scale[1]) or 1.0)
         self._warm = method == "hill" and "harmonics" not in options and "guess" not in options
@@ -776,10 +793,22 @@ class _RowProbe:
         hit = self.memo.get(key)
         if hit is not None:
             return hit
+        return self._evaluate(key, self.tol, self._guess(*key))
+
+    def refine(self, x, y, tol):
+        """Evaluate ``(x, y)`` again at the tighter ``tol`` (warm-started at
+        its own truncation); the memo keeps the refined value."""
+        key = (float(x), float(y))
+        old = self.memo.get(key)
+        guess = None
+        if self._warm and old is not None and old[3][5] > 0:
+            guess = int(old[3][5])
+        return self._evaluate(key, tol, guess)
+
+    def _evaluate(self, key, tol, guess):
         c0 = time.process_time()
-        guess = self._guess(*key)
         options = self.options if guess is None else {**self.options, "guess": guess}
-        record, reason, result = evaluate_point(self.factory, key[0], key[1], self.method, self.tol, options)
+        record, reason, result = evaluate_point(self.factory, key[0], key[1], self.method, tol, options)
         self.cpu += time.process_time() - c0
         self.evaluations += 1
         if result is None:
@@ -789,7 +818,7 @@ class _RowProbe:
             if failed:
                 self.unconverged += 1
                 code = CROSSINGS.index(result.crossing)
-            elif harmonics > 0:
+            elif harmonics > 0 and tol == self.tol:
                 self._seen.append((key[0] / self.scale[0], key[1] / self.scale[1], harmonics))
             value = (growth - STABILITY_TOL * result.omega, code, abs(theta), record,
                      (np.asarray(result.exponents), float(result.omega)))
@@ -910,10 +939,44 @@ def _line_root(probe, fixed, axis, a, b, ga, gb, xtol):
             raise FloatingPointError("indicator not finite")
         return v
 
-    try:
-        root = _branch_root(probe, pt, a, b, xtol)
-    except _NoModel:
-        root = brentq(fun, a, b, xtol=xtol, rtol=4 * np.finfo(float).eps, maxiter=MAX_ROOT_ITERATIONS)
+    def solve(a_, b_, ga_, gb_):
+        try:
+            return _branch_root(probe, pt, a_, b_, xtol)
+        except _NoModel:
+            return brentq(fun, a_, b_, xtol=xtol, rtol=4 * np.finfo(float).eps, maxiter=MAX_ROOT_ITERATIONS)
+
+    root = solve(a, b, ga, gb)
+    # certify: the two evaluations that bracket the root must have signs that
+    # their own error estimates settle; refine those that do not, and solve
+    # again if a refined sign moves the bracket
+    certified = False
+    for _ in range(CERTIFY_ROUNDS):
+        line = sorted((k[axis], k) for k, v in probe.memo.items()
+                      if k[1 - axis] == fixed and math.isfinite(v[0]))
+        lo = [k for s_, k in line if s_ <= root]
+        hi = [k for s_, k in line if s_ > root]
+        if not (lo and hi):
+            break
+        ends = (lo[-1], hi[0])
+        vals = [probe.memo[k] for k in ends]
+        if (vals[0][0] > 0) == (vals[1][0] > 0):
+            # a refinement moved the root out of this bracket: the nearest sign change
+            pairs = [(line[i][1], line[i + 1][1]) for i in range(len(line) - 1)
+                     if (probe.memo[line[i][1]][0] > 0) != (probe.memo[line[i + 1][1]][0] > 0)]
+            if not pairs:
+                break
+            ka, kb = min(pairs, key=lambda p_: abs(0.5 * (p_[0][axis] + p_[1][axis]) - root))
+            root = solve(ka[axis], kb[axis], probe.memo[ka][0], probe.memo[kb][0])
+            continue
+        unsure = [k for k, v in zip(ends, vals) if not abs(v[0]) > v[3][4]]
+        if not unsure:
+            certified = True
+            break
+        for k, v in zip(ends, vals):
+            if k in unsure:
+                probe.refine(*k, max(CERTIFY_FRACTION * abs(v[0]), CERTIFY_FLOOR))
+    if not certified:
+        probe.uncertified += 1
     # crossing type from the nearest unstable-side evaluation on this line;
     # slope from the nearest evaluations on either side
     best, best_d = (FAILED, math.nan), math.inf
@@ -936,7 +999,7 @@ def _row_task(factory, y, xs, method, tol, options, xtol, scale, records=False):
     """Worker: sample row ``y`` at ``xs``; solve every sign change between neighbouring samples."""
     probe = _RowProbe(factory, method, tol, options, scale)
     out = _sample_row(probe, y, xs, xtol, records)
-    out.update(evaluations=probe.evaluations, unconverged=probe.unconverged, cpu=probe.cpu)
+    out.update(_counters(probe))
     return out
 
 
@@ -951,7 +1014,7 @@ def _join_pieces(parts):
                 records.append(rec)
     return {"y": parts[0]["y"], "roots": roots, "left_stable": parts[0]["left_stable"],
             "records": records, "xs": np.asarray(xs),
-            **{k: sum(p[k] for p in parts) for k in ("evaluations", "unconverged", "cpu")}}
+            **{k: sum(p[k] for p in parts) for k in COUNTERS}}
 
 
 def _seed_bracket(probe, fixed, p, direction, slope, window, lo, hi, xtol, spread=0.0, axis=0):
@@ -1066,7 +1129,7 @@ def _tip_task(factory, row, windows, method, tol, options, xtol, x0, sx, scale):
         us = _tip_samples(ua, ub)
         found = _sample_row(probe, row["y"], x0 + sx * np.clip(us, 0.0, 1.0), xtol)["roots"]
         new += [r for r in found if all(abs(r[0] - q[0]) > 2 * xtol for q in row["roots"] + new)]
-    return {"roots": new, "evaluations": probe.evaluations, "unconverged": probe.unconverged, "cpu": probe.cpu}
+    return {"roots": new, **_counters(probe)}
 
 
 def _add_roots(row, new) -> bool:
@@ -1090,8 +1153,8 @@ def _subrow_task(factory, start, far, ys, method, tol, options, xtol, x0, sx, br
         out.append(row)
         near = row
     for row in out:
-        row.update(evaluations=0, unconverged=0, cpu=0.0)
-    out[0].update(evaluations=probe.evaluations, unconverged=probe.unconverged, cpu=probe.cpu)
+        row.update({k: 0 for k in COUNTERS})
+    out[0].update(_counters(probe))
     return out
 
 
@@ -1153,7 +1216,7 @@ def _column_task(factory, columns, method, tol, options, xtol, scale):
             continue
         out.append((root, code, theta))
         done.append((x, root, gy, (lo, hi)))
-    return {"points": out, "evaluations": probe.evaluations, "unconverged": probe.unconverged, "cpu": probe.cpu}
+    return {"points": out, **_counters(probe)}
 
 
 def _thetas(row):
@@ -1271,6 +1334,7 @@ def _trace_rows(factory, x_range, y_range, names, method, tol, options, xtol, ex
     xs_scan = np.unique(np.concatenate([xs_reg, np.asarray(hint_xs, float)]))
     evaluations = 0
     unconverged = 0
+    uncertified = 0
     # phase 1: scan rows
     # each scan row in ROW_PIECES pieces (tasks) for load balance; neighbouring
     # pieces share their end sample, so no sign change falls between them
@@ -1281,7 +1345,7 @@ def _trace_rows(factory, x_range, y_range, names, method, tol, options, xtol, ex
     scan_out = [_join_pieces(scan_parts[i * len(pieces):(i + 1) * len(pieces)]) for i in range(n_scan)]
     # tips: a zone on one scan row and not on the next may reach it as a
     # sliver narrower than the sample spacing; look across it there
-    tip_evals = [0, 0, 0.0]
+    tip_evals = dict.fromkeys(COUNTERS, 0)
     changed, examined = set(range(n_scan)), set()
     for _ in range(TIP_ROUNDS):
         jobs = []
@@ -1300,13 +1364,13 @@ def _trace_rows(factory, x_range, y_range, names, method, tol, options, xtol, ex
                                    x0, sx, (sx, sy)) for j, w in jobs], [len(w) for _, w in jobs])
         changed = set()
         for (j, _), o in zip(jobs, outs):
-            for m, k in enumerate(("evaluations", "unconverged", "cpu")):
-                tip_evals[m] += o[k]
+            for k in COUNTERS:
+                tip_evals[k] += o[k]
             if _add_roots(scan_out[j], o["roots"]):
                 changed.add(j)
         if not changed:
             break
-    scan_out[0].update({k: scan_out[0][k] + v for k, v in zip(("evaluations", "unconverged", "cpu"), tip_evals)})
+    scan_out[0].update({k: scan_out[0][k] + v for k, v in tip_evals.items()})
     t_scan = time.perf_counter() - t_start
     if progress:
         sys.stderr.write(f"trace rows: {n_scan} scan rows, {sum(o['evaluations'] for o in scan_out)} "
@@ -1356,6 +1420,7 @@ def _trace_rows(factory, x_range, y_range, names, method, tol, options, xtol, ex
     all_rows = sorted(scan_out + sub_out, key=lambda o: o["y"])
     evaluations += sum(o["evaluations"] for o in all_rows)
     unconverged += sum(o["unconverged"] for o in all_rows)
+    uncertified += sum(o["uncertified"] for o in all_rows)
     cpu = sum(o["cpu"] for o in all_rows)
     if progress:
         sys.stderr.write(f"trace rows: {len(all_rows)} rows, {evaluations} evaluations, "
@@ -1431,6 +1496,7 @@ def _trace_rows(factory, x_range, y_range, names, method, tol, options, xtol, ex
     for ids, o in zip([o for o in order if o], col_out):
         evaluations += o["evaluations"]
         unconverged += o["unconverged"]
+        uncertified += o["uncertified"]
         cpu += o["cpu"]
         for m, p in zip(ids, o["points"]):
             if p is not None:
@@ -1488,7 +1554,7 @@ def _trace_rows(factory, x_range, y_range, names, method, tol, options, xtol, ex
                 seq = bwd[::-1] + seq
         chains.append((seq, closed))
     phases = {"scan": t_scan, "rows": t_rows, "columns": t_columns}
-    return chains, chart, evaluations, unconverged, phases, len(all_rows), len(col_jobs), cpu
+    return chains, chart, evaluations, (unconverged, uncertified), phases, len(all_rows), len(col_jobs), cpu
 
 
 # ------------------------------------------------------------------ driver
@@ -1791,7 +1857,7 @@ def _rows_result(factory, x_range, y_range, names, method, tol, options, xtol, e
     n_scan, n_sub = (int(n) for n in rows)
     if n_scan < 2 or n_sub < 0 or int(columns) < 2:
         raise ValueError(f"rows must be (>= 2, >= 0) and columns >= 2, got {rows!r}, {columns!r}")
-    chains, chart, evaluations, unconverged, phases, n_rows, n_cols, cpu = _trace_rows(
+    chains, chart, evaluations, (unconverged, uncertified), phases, n_rows, n_cols, cpu = _trace_rows(
         factory, x_range, y_range, names, method, tol, options, xtol, executor, (n_scan, n_sub),
         int(columns), hints, progress, t_start)
     label_fn = labeler or getattr(factory, "label", None)
@@ -1825,5 +1891,5 @@ def _rows_result(factory, x_range, y_range, names, method, tol, options, xtol, e
                "evaluation_cpu": cpu, "phases": phases}
     settings = {"algorithm": "rows", "rows": (n_scan, n_sub), "row_count": n_rows, "columns": int(columns),
                 "column_solves": n_cols, "method": method, "tol": tol, "xtol": xtol,
-                "unconverged": unconverged, **options}
+                "unconverged": unconverged, "uncertified": uncertified, **options}
     return BoundaryList(boundaries, chart, x_range, y_range, evaluations, timings, settings)

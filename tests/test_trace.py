@@ -229,6 +229,9 @@ def test_rows_mathieu_points_exact(mathieu_rows):
         names.update(near)
     assert set(EXPECTED) <= names
     assert mathieu_rows.settings["algorithm"] == "rows"
+    # every root's bracketing evaluations have signs their own error
+    # estimates settle (refined where they did not)
+    assert mathieu_rows.settings["uncertified"] == 0
 
 
 def test_rows_mathieu_mask(mathieu_rows):
@@ -388,6 +391,7 @@ def torsion_bending_tongue():
 def test_rows_driveline_tongue_is_labelled_and_its_tip_found(torsion_bending_tongue):
     _, bounds = torsion_bending_tongue
     assert [b.label for b in bounds] == ["(f_phi+f1)/2, torsion-bending"]
+    assert bounds.settings["uncertified"] == 0 and bounds.settings["unconverged"] == 0
     b = bounds[0]
     # one polyline up one side and down the other; the tip lies between the
     # rows at 0 and 3.3 deg (the paper's Fig. 4(d) shows the zone from
