@@ -115,7 +115,6 @@ def _mode_shape_integrals(eps, n=4001):
     """Eq. 16 for M and G by quadrature of the Eq. 12 mode shapes, ND (L = 1, m = 1)."""
     x = np.linspace(0.0, 1.0, n)
     w = np.full(n, 1.0 / (n - 1)); w[0] = w[-1] = 0.5 / (n - 1)   # trapezoid
-    phi = {}, {}
     # Per segment: v uses coordinates (0, 4) / (2, 6), w uses (1, 5) / (3, 7).
     coords = {("v", 0): (0, 4), ("w", 0): (1, 5), ("v", 1): (2, 6), ("w", 1): (3, 7)}
     M = np.zeros((9, 9)); G = np.zeros((9, 9))

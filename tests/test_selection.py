@@ -1,7 +1,6 @@
 """The exponent-selection rule in the hard cases where published rules fail."""
 
 import numpy as np
-import pytest
 import scipy.special
 
 import floquet_ref

@@ -242,7 +242,7 @@ def test_rows_mathieu_mask(mathieu_rows):
 
 
 def test_match_rows_pairs_and_edges():
-    from hill.trace import _match_rows
+    from hill.row_tracer import _match_rows
 
     a = [(0.1, 1), (0.2, -1), (0.5, 1), (0.7, -1)]
     b = [(0.52, 1), (0.69, -1)]
@@ -262,7 +262,7 @@ def test_match_rows_uses_the_crossing_angle():
     # less than leaving two pairs unmatched, and the gap is matched into the
     # other zone; with the angles the gap and the other zone are the
     # unmatched pairs.
-    from hill.trace import _match_rows
+    from hill.row_tracer import _match_rows
 
     def unit(rows):
         return [((f0 - 0.05) / 3.95, d, th) for f0, d, th in rows]
@@ -281,7 +281,7 @@ def test_rows_follow_narrow_tongues_to_rows_the_regular_samples_miss(monkeypatch
     # regular column spacing (1.0 in a), so only the tip search finds it on
     # the lower scan rows.  Its traced boundary must reach lower with the
     # search than without, and every point must still lie on scipy's curves.
-    import hill.trace as T
+    import hill.row_tracer as T
 
     def trace():
         return trace_boundaries(MathieuAQ(), (3.5, 17.5), (0.1, 3.3), names=("a", "q"), algorithm="rows",
@@ -333,7 +333,7 @@ def test_branch_root_through_a_kink_and_a_collision(kind):
     # -1e-4 +- sqrt(0.01 (x - x_b)) on the unstable side, equal before; the
     # root is at x_b + 1e-6.  Either way the result must be within xtol of
     # the exact root and the bracket must not need more than bisection would.
-    from hill.trace import _branch_root
+    from hill.row_tracer import _branch_root
 
     off = hill.result.STABILITY_TOL * 2.0
     if kind == "kink":

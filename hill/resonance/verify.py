@@ -50,7 +50,7 @@ from scipy.optimize import brentq, minimize_scalar
 from ..result import STABILITY_TOL, ConvergenceWarning, FloquetResult
 from ..solver import analyze
 from ..system import PeriodicSystem, companion_matrix
-from .labels import Kind, Mode, families_label
+from .labels import Kind, families_label
 from .table import ResonanceRow, ResonanceTable, Verification
 
 __all__ = [
@@ -189,7 +189,7 @@ def mode_shares(result: FloquetResult, system: PeriodicSystem, modes, index: int
         From :func:`hill.analyze` (needs ``harmonic_content``).
     system : PeriodicSystem
         The system analysed (its mean mass weights the coordinates).
-    modes : sequence of Mode
+    modes : sequence of hill.resonance.labels.Mode
     index : int, optional
         Which exponent; default the dominant one.
 
