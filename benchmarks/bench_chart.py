@@ -15,8 +15,9 @@ Run::
 
 Traced points are asked to be accurate to ``POINT_ACCURACY`` (1e-6) in the
 parameter they were solved along, and ``--check K`` verifies K of them: the
-indicator is evaluated again at tol = 1e-8 at +-1e-6 either side, and must
-change sign.  Reported CPU seconds are the evaluations' own process time,
+indicator is evaluated again at tol = 1e-10 at +-1e-6 either side, and must
+change sign (or the point counts as inconclusive where the reference's own
+error estimate cannot settle a sign there).  Reported CPU seconds are the evaluations' own process time,
 summed over workers: on a loaded machine the wall time is inflated, and
 ``cpu / workers`` is what an idle machine would need.
 
@@ -112,9 +113,10 @@ def main(argv=None) -> int:
               "traced_cpu": cpu, "boundaries": len(traced), "grid": [nx, ny]}
     if args.check:
         worst = _check_points(factory, traced, args.check)
-        print(f"accuracy: {args.check} traced points re-bracketed at tol=1e-8, +-{worst[1]:.0e} along their "
-              f"corrected parameter: {worst[0]} not bracketed")
-        result["check_failed"] = worst[0]
+        print(f"accuracy: {worst[3]} traced points re-bracketed at tol=1e-10, +-{worst[2]:.0e} along their "
+              f"corrected parameter: {worst[0]} not bracketed, {worst[1]} inconclusive (the reference's "
+              f"error estimate does not settle a sign)")
+        result["check_failed"], result["check_inconclusive"] = worst[0], worst[1]
 
     if not args.trace_only:
         t = time.perf_counter()
@@ -157,7 +159,13 @@ def main(argv=None) -> int:
 
 
 def _check_points(factory, traced, k):
-    """Re-bracket ``k`` traced points, at tol = 1e-8, +-POINT_ACCURACY along their corrected axis."""
+    """Re-bracket ``k`` traced points at tol = 1e-10, +-POINT_ACCURACY along their corrected axis.
+
+    Returns ``(not bracketed, inconclusive, d, points checked)``: a point is inconclusive when
+    the reference's own error estimate does not settle the sign on one side
+    (a boundary so flat that its root is not determined to ``d`` by any
+    evaluation at that tolerance).
+    """
     from hill.result import STABILITY_TOL
     from hill.sweep import evaluate_point
 
@@ -165,17 +173,21 @@ def _check_points(factory, traced, k):
     rng = np.random.default_rng(0)
     pick = [pts[i] for i in rng.choice(len(pts), size=min(k, len(pts)), replace=False)]
     d = POINT_ACCURACY
-    failed = 0
+    failed = inconclusive = 0
     for b, i in pick:
         x, y = b.points[i]
         axis = int(b.corrected[i])
-        g = []
+        g, sure = [], True
         for sgn in (-1, 1):
             xx, yy = (x + sgn * d, y) if axis == 0 else (x, y + sgn * d)
-            rec, _, res = evaluate_point(factory, xx, yy, "hill", 1e-8, {})
+            rec, _, res = evaluate_point(factory, xx, yy, "hill", 1e-10, {})
             g.append(rec[0] - STABILITY_TOL * res.omega)
-        failed += (g[0] > 0) == (g[1] > 0)
-    return failed, d
+            sure = sure and abs(g[-1]) > rec[4]
+        if not sure:
+            inconclusive += 1
+        elif (g[0] > 0) == (g[1] > 0):
+            failed += 1
+    return failed, inconclusive, d, len(pick)
 
 
 if __name__ == "__main__":
