@@ -281,7 +281,7 @@ def _branch_root(probe, pt, a, b, xtol):
     return 0.5 * (lo[0] + hi[0])
 
 
-def _line_root(probe, fixed, axis, a, b, ga, gb, xtol):
+def _line_root(probe, fixed, axis, a, b, xtol):
     """Root of the indicator between ``a`` and ``b`` along ``axis`` (the other coordinate ``fixed``).
 
     Solved by :func:`_branch_root`, or by ``brentq`` when the method gives
@@ -300,13 +300,13 @@ def _line_root(probe, fixed, axis, a, b, ga, gb, xtol):
             raise FloatingPointError("indicator not finite")
         return v
 
-    def solve(a_, b_, ga_, gb_):
+    def solve(a_, b_):
         try:
             return _branch_root(probe, pt, a_, b_, xtol)
         except _NoModel:
             return brentq(fun, a_, b_, xtol=xtol, rtol=4 * np.finfo(float).eps, maxiter=MAX_ROOT_ITERATIONS)
 
-    root = solve(a, b, ga, gb)
+    root = solve(a, b)
     # certify: the two evaluations that bracket the root must have signs that
     # their own error estimates settle; refine those that do not, and solve
     # again if a refined sign moves the bracket
@@ -327,7 +327,7 @@ def _line_root(probe, fixed, axis, a, b, ga, gb, xtol):
             if not pairs:
                 break
             ka, kb = min(pairs, key=lambda p_: abs(0.5 * (p_[0][axis] + p_[1][axis]) - root))
-            root = solve(ka[axis], kb[axis], probe.memo[ka][0], probe.memo[kb][0])
+            root = solve(ka[axis], kb[axis])
             continue
         unsure = [k for k, v in zip(ends, vals) if not abs(v[0]) > v[3][4]]
         if not unsure:
@@ -527,7 +527,7 @@ def _sample_row(probe, y, xs, xtol, records=False):
     for (xa, ga), (xb, gb) in zip(good[:-1], good[1:]):
         if (ga > 0) != (gb > 0):
             try:
-                r, code, theta, slope = _line_root(probe, y, 0, xa, xb, ga, gb, xtol)
+                r, code, theta, slope = _line_root(probe, y, 0, xa, xb, xtol)
             except (FloatingPointError, ValueError, RuntimeError):
                 continue
             roots.append((r, 1 if gb > 0 else -1, code, theta, slope))
@@ -571,7 +571,7 @@ def _column_task(factory, columns, method, tol, options, xtol, scale):
             out.append(None)
             continue
         try:
-            root, code, theta, gy = _line_root(probe, x, 1, a, b, ga, gb, xtol)
+            root, code, theta, gy = _line_root(probe, x, 1, a, b, xtol)
         except (FloatingPointError, ValueError, RuntimeError):
             out.append(None)
             continue
