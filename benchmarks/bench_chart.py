@@ -35,7 +35,7 @@ import time
 import numpy as np
 
 from hill.chart import driveline_factory, stability_chart
-from hill.trace import trace_boundaries
+from hill.trace import ROW_COLUMNS, ROW_SCAN_ROWS, ROW_SUBROWS, trace_boundaries
 
 #: Fig. 4(d) domain and damping.
 F0_RANGE = (0.05, 4.0)
@@ -49,10 +49,11 @@ QUICK_GRID = (100, 25)
 #: Coarse scan of the continuation tracer.
 TRACE_SCAN = (40, 6)
 
-#: Row tracer settings: (scan rows, rows between two scan rows), regular
-#: columns per scan row, and the evaluation tolerance of the tracing.
-TRACE_ROWS = (6, 2)
-TRACE_COLUMNS = 60
+#: Row tracer settings: (scan rows, rows between two scan rows) and regular
+#: columns per scan row (the tracer's defaults), and the evaluation
+#: tolerance of the tracing.
+TRACE_ROWS = (ROW_SCAN_ROWS, ROW_SUBROWS)
+TRACE_COLUMNS = ROW_COLUMNS
 TRACE_TOL = 1e-6
 
 #: Accuracy asked of, and checked on, traced points, in the units of the

@@ -493,14 +493,9 @@ class DrivelineFactory:
         values[self.x] = float(x)
         values[self.y] = float(y)
         d = self.driveline
-        changes: dict[str, float] = {}
-        if "offset_deg" in values:
-            changes["delta"] = math.radians(values["offset_deg"])
-            changes["gamma"] = -changes["delta"]
-        if "delta_deg" in values:
-            changes["delta"] = math.radians(values["delta_deg"])
-        if "gamma_deg" in values:
-            changes["gamma"] = math.radians(values["gamma_deg"])
+        from .models.driveline import misalignment_angles
+
+        changes: dict[str, float] = misalignment_angles(values)
         if "c_d" in values:
             changes["c_d"] = values["c_d"]
         if "r_d" in values:

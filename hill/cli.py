@@ -34,6 +34,7 @@ import numpy as np
 
 from .cli_params import PARAMETERS, CliError, Range, driveline_setup, option, parse_value
 from .result import ConvergenceWarning
+from .trace import DEFAULT_ROW_XTOL, DEFAULT_SCAN, DEFAULT_XTOL, ROW_COLUMNS, ROW_SCAN_ROWS, ROW_SUBROWS
 
 __all__ = ["main", "build_parser", "CliError"]
 
@@ -237,7 +238,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = add("trace", "traced stability boundaries over two parameters",
             "Transition curves between stable and unstable parameters, traced by continuation "
-            "from a coarse scan; writes PNG, CSV and JSON polylines.")
+            "from a coarse scan or by the row tracer; writes PNG, CSV and JSON polylines.")
     _add_driveline_options(p, ranges=True)
     _add_system_options(p, axes=True)
     _add_method_options(p)
@@ -245,14 +246,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="trace", metavar="PREFIX", help="output file prefix (default 'trace')")
     p.add_argument("--xtol", type=float, default=None,
                    help="corrector tolerance, fraction of the axis range "
-                        "(default 1e-8 for continuation, 1e-7 for rows)")
+                        f"(default {DEFAULT_XTOL:g} for continuation, {DEFAULT_ROW_XTOL:g} for rows)")
     p.add_argument("--algorithm", choices=("continuation", "rows"), default="continuation",
                    help="continuation (any curve shape) or rows (curves that are graphs over y, "
                         "like the driveline's tongues; much faster there)")
     p.add_argument("--rows", type=int, nargs=2, default=None, metavar=("SCAN", "BETWEEN"),
-                   help="row tracer: scan rows, and rows between two scan rows (default 6 2)")
+                   help="row tracer: scan rows, and rows between two scan rows "
+                        f"(default {ROW_SCAN_ROWS} {ROW_SUBROWS})")
     p.add_argument("--columns", type=int, default=None, metavar="N",
-                   help="row tracer: regular samples per scan row (default 60)")
+                   help=f"row tracer: regular samples per scan row (default {ROW_COLUMNS})")
     p.add_argument("--format", choices=("text", "json"), default="text")
     p.set_defaults(run=_run_trace)
 
@@ -675,7 +677,6 @@ def _makedirs(prefix: str) -> None:
 
 # ------------------------------------------------------------------- trace
 def _run_trace(args, out) -> int:
-    from .trace import DEFAULT_ROW_XTOL, DEFAULT_SCAN, DEFAULT_XTOL, ROW_COLUMNS, ROW_SCAN_ROWS, ROW_SUBROWS
     from .trace import trace_boundaries
 
     _check_common(args)

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .models import Driveline, ValidityWarning
+from .models.driveline import misalignment_angles
 
 __all__ = ["CliError", "Range", "PARAMETERS", "SWEEPABLE", "parse_number", "parse_value",
            "driveline_setup", "DrivelineSetup"]
@@ -214,13 +215,7 @@ def _model_kwargs(values: dict) -> dict:
     for name in ("mu", "eps", "xi_v", "c_d", "tau", "tau_frac"):
         if name in values:
             kw[name] = values[name]
-    if "offset_deg" in values:
-        kw["delta"] = math.radians(values["offset_deg"])
-        kw["gamma"] = -kw["delta"]
-    if "delta_deg" in values:
-        kw["delta"] = math.radians(values["delta_deg"])
-    if "gamma_deg" in values:
-        kw["gamma"] = math.radians(values["gamma_deg"])
+    kw.update(misalignment_angles(values))
     return kw
 
 

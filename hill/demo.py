@@ -38,6 +38,13 @@ from .trace import ROW_COLUMNS, ROW_SCAN_ROWS, ROW_SUBROWS
 #: and the second torsion-bending zone (f_phi + f2)/2.
 SPEEDS = (0.3, 0.5625, 1.0, 1.5, 2.0625)
 
+#: Fig. 4(d) domain: speeds f0 and offset misalignments (degrees).
+FIG4D_F0 = (0.05, 4.0)
+FIG4D_OFFSET = (0.0, 10.0)
+
+#: Accuracy of the traced points, in f0 and in degrees.
+POINT_ACCURACY = 1e-6
+
 #: Grid of the demo's Fig. 4(d) chart: speeds x misalignments (about half
 #: a minute on two cores).
 CHART_GRID = (80, 11)
@@ -123,7 +130,7 @@ def fig4d(out: Path, grid=CHART_GRID, progress: bool = True, trace=True):
     from .resonance import predict
 
     base = Driveline(c_d=0.004)
-    table = predict(base, f0_range=(0.05, 4.0), k_max=2)
+    table = predict(base, f0_range=FIG4D_F0, k_max=2)
     # marked on the chart: the sum-type zones and first-order principal zones
     # of distinct families (the paper's Eq. 29 speeds); the table lists all
     marks = [
@@ -134,8 +141,8 @@ def fig4d(out: Path, grid=CHART_GRID, progress: bool = True, trace=True):
     factory = driveline_factory(base, x="f0", y="offset_deg")
     chart = stability_chart(
         factory,
-        x=("f0", np.linspace(0.05, 4.0, grid[0])),
-        y=("offset_deg", np.linspace(0.0, 10.0, grid[1])),
+        x=("f0", np.linspace(*FIG4D_F0, grid[0])),
+        y=("offset_deg", np.linspace(*FIG4D_OFFSET, grid[1])),
         progress=progress,
     )
     boundaries = []
@@ -143,10 +150,10 @@ def fig4d(out: Path, grid=CHART_GRID, progress: bool = True, trace=True):
         from .trace import trace_boundaries
 
         rows, columns = (TRACE_ROWS, TRACE_COLUMNS) if trace is True else trace
-        # points accurate to 1e-6 in f0 and in degrees (xtol is a fraction of each range)
-        boundaries = trace_boundaries(factory, (0.05, 4.0), (0.0, 10.0), algorithm="rows", rows=rows,
-                                      columns=columns, tol=1e-6, xtol=(1e-6 / 3.95, 1e-6 / 10.0),
-                                      progress=progress)
+        # xtol is a fraction of each axis range
+        xtol = tuple(POINT_ACCURACY / (hi - lo) for lo, hi in (FIG4D_F0, FIG4D_OFFSET))
+        boundaries = trace_boundaries(factory, FIG4D_F0, FIG4D_OFFSET, algorithm="rows", rows=rows,
+                                      columns=columns, tol=1e-6, xtol=xtol, progress=progress)
     out.mkdir(parents=True, exist_ok=True)
     chart.save(out / "fig4d.npz")
     with open(out / "fig4d_boundaries.csv", "w") as fh:

@@ -192,15 +192,17 @@ def _single_level_ok(run, system: PeriodicSystem, tol: float) -> bool:
     Only when perturbation theory holds for every selected exponent (so that
     the first-order correction is an estimate of the truncation error, not
     just a number), the truncation error and rounding together are within
-    ``tol``, and the exponents satisfy Liouville's formula to ``tol``: the
-    same tests the adaptive loop applies to its last level, without the
-    comparison with a coarser one.
+    ``tol``, and the exponents satisfy Liouville's formula
+    (:func:`_liouville_ok`).  This is stricter than the adaptive loop's stop,
+    which has the change from a coarser level to go on and accepts a
+    truncation error at the rounding floor.
     """
-    return (
-        run["perturbative"]
-        and run["correction"] + run["rounding"] <= tol
-        and _liouville(run, system) <= max(tol, system.state_dim * run["rounding"])
-    )
+    return run["perturbative"] and run["correction"] + run["rounding"] <= tol and _liouville_ok(run, system, tol)
+
+
+def _liouville_ok(run, system: PeriodicSystem, tol: float) -> bool:
+    """Liouville residual within ``tol``, or within the rounding of the ``state_dim`` exponents summed."""
+    return _liouville(run, system) <= max(tol, system.state_dim * run["rounding"])
 
 
 def _liouville(run, system: PeriodicSystem) -> float:
@@ -324,7 +326,7 @@ def analyze(
             if (
                 consistent
                 and _truncation_estimate(runs[-1], change) <= floor
-                and _liouville(runs[-1], system) <= max(tol, system.state_dim * runs[-1]["rounding"])
+                and _liouville_ok(runs[-1], system, tol)
             ):
                 break
             if _stalled(history, omega):

@@ -210,9 +210,10 @@ def test_trace_system_file_follows_mathieu_curves(tmp_path, mathieu_file, capsys
 
 def test_trace_rows_algorithm_follows_mathieu_curves(tmp_path, mathieu_file, capsys):
     # The row tracer wants curves that are graphs over y: a on x, q on y.
-    # Its default xtol (1e-7 of the 6.5-wide a range) and tol 1e-8 put the
-    # points within 1e-6 of scipy's curves; 1e-5 leaves room for the
-    # column solves, which err in q (slope da/dq up to ~3 here).
+    # Its default xtol is 1e-7 of each range: 6.5e-7 in a for row roots; a
+    # column root errs by 2.5e-7 in the cos coefficient (-2q), 1.25e-7 in q,
+    # i.e. at most ~4e-7 in a (slope da/dq up to ~3 here).  With tol 1e-8 the
+    # evaluation error adds far less, so 1e-6 bounds every point's a-error.
     prefix = tmp_path / "r"
     status, out, err = run(["trace", "--system", str(mathieu_file), "--x", "K.0[0][0]=0.5:7:3",
                             "--y", "K.1.cos[0][0]=-0.5:-3:3", "--algorithm", "rows", "--rows", "4", "1",
@@ -225,7 +226,7 @@ def test_trace_rows_algorithm_follows_mathieu_curves(tmp_path, mathieu_file, cap
     a, q = pts[:, 0], -pts[:, 1] / 2
     curves = np.array([scipy.special.mathieu_a(m, q) for m in (0, 1, 2)]
                       + [scipy.special.mathieu_b(m, q) for m in (1, 2, 3)])
-    assert np.abs(curves - a).min(axis=0).max() < 1e-5
+    assert np.abs(curves - a).min(axis=0).max() < 1e-6
 
 
 @pytest.mark.parametrize("extra, message", [(["--algorithm", "rows", "--rows", "1", "2"], "--rows needs"),

@@ -402,16 +402,16 @@ def test_rows_driveline_tongue_is_labelled_and_its_tip_found(torsion_bending_ton
 
 def test_rows_driveline_boundary_agrees_with_the_time_domain(torsion_bending_tongue):
     # Independent check of traced row roots: the monodromy matrix (DOP853)
-    # must give opposite verdicts 1e-4 either side in f0.  Across this zone's
+    # must give opposite verdicts 2e-6 either side in f0, twice the accuracy
+    # the tracer was asked for (xtol = 1e-6 in f0).  Across this zone's
     # boundary the growth rate changes by ~0.004 per unit f0 (the slopes the
-    # tracer records), i.e. by 4e-7 over 1e-4, far above the reference's own
-    # error (~1e-10) and its offset STABILITY_TOL * omega (~1e-9); and 1e-4 is
-    # far above the traced accuracy (1e-6).  So the check fails only if a
-    # root is wrong.
+    # tracer records), i.e. by 8e-9 over 2e-6, well above the reference's
+    # own error (~1e-10); both methods use the same verdict offset.  So the
+    # check fails only if a root is off by more than 2e-6.
     fac, bounds = torsion_bending_tongue
     b = bounds[0]
     rows = [i for i in range(len(b.points)) if b.corrected[i] == 0]
     for i in rows[:: max(1, len(rows) // 4)]:
         f0, off = b.points[i]
-        verdicts = [floquet_ref.analyze(fac(f0 + d, off)).stable for d in (-1e-4, 1e-4)]
+        verdicts = [floquet_ref.analyze(fac(f0 + d, off)).stable for d in (-2e-6, 2e-6)]
         assert verdicts[0] != verdicts[1], (f0, off)

@@ -14,15 +14,15 @@ def test_converged_guess_is_accepted_alone_and_agrees_with_the_time_domain():
     # Mathieu inside its first tongue (a = 1, q = 0.6): the adaptive run
     # converges at some N; warm-started there, one truncation must meet
     # tol by its own estimate, and the exponents must agree with the
-    # monodromy matrix (DOP853 at rtol 1e-12, ~1e-11 accurate here) to
-    # within the reported estimate plus that reference error.
+    # monodromy matrix (DOP853 at rtol 1e-12) to within the two methods'
+    # own error estimates added.
     s = mathieu(1.0, 0.6)
     cold = hill.analyze(s, tol=1e-10)
     warm = hill.analyze(s, tol=1e-10, guess=cold.harmonics)
     ref = floquet_ref.analyze(s)
     assert warm.info["single_level"] and warm.info["history"] == []
     assert warm.converged and warm.harmonics == cold.harmonics
-    assert wrapped_error(warm.exponents, ref.exponents, s.omega) <= warm.error_estimate + 1e-10
+    assert wrapped_error(warm.exponents, ref.exponents, s.omega) <= warm.error_estimate + ref.error_estimate
 
 
 def test_too_small_guess_continues_adaptively():
@@ -42,15 +42,14 @@ def test_single_level_estimates_hold_on_random_systems(seed):
     # The acceptance rule (first-order correction valid for every exponent,
     # correction + rounding + Liouville within tol) is only as good as the
     # estimate: check it against the time domain on random systems warm
-    # started one harmonic below their cold-start truncation.  The reference
-    # (DOP853, rtol 1e-12) is accurate to ~1e-10 for these well-conditioned
-    # systems, which the comparison adds to the estimate.
+    # started one harmonic below their cold-start truncation; the
+    # reference's (DOP853, rtol 1e-12) own error estimate is added.
     rng = np.random.default_rng(100 + seed)
     s = random_system(rng, int(rng.integers(1, 6)), omega=float(rng.uniform(0.8, 2.5)), depth=0.06)
     cold = hill.analyze(s, tol=1e-8)
     warm = hill.analyze(s, tol=1e-8, guess=max(1, cold.harmonics - 1))
     ref = floquet_ref.analyze(s)
-    assert wrapped_error(warm.exponents, ref.exponents, s.omega) <= warm.error_estimate + 1e-10
+    assert wrapped_error(warm.exponents, ref.exponents, s.omega) <= warm.error_estimate + ref.error_estimate
     assert warm.stable == ref.stable
 
 
@@ -64,8 +63,7 @@ def test_driveline_point_warm_started_from_a_neighbour():
     warm = hill.analyze(s, tol=1e-8, guess=first.harmonics)
     ref = floquet_ref.analyze(s)
     assert warm.info["single_level"]
-    # DOP853 at rtol 1e-12 on the 9-DOF driveline: ~1e-9 (see docs/validation.md)
-    assert wrapped_error(warm.exponents, ref.exponents, s.omega) <= warm.error_estimate + 1e-9
+    assert wrapped_error(warm.exponents, ref.exponents, s.omega) <= warm.error_estimate + ref.error_estimate
 
 
 @pytest.mark.parametrize("bad", [0, -2, 2.5, True, "4"])

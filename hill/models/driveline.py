@@ -355,6 +355,33 @@ _NONNEGATIVE = ("xi_v", "c_d")
 _POSITIVE = ("eps", "eps_shear", "mu")
 
 
+def misalignment_angles(values) -> dict:
+    """``delta`` and ``gamma`` (radians) from misalignment given in degrees.
+
+    Parameters
+    ----------
+    values : mapping
+        May hold ``offset_deg`` (offset misalignment: ``delta = -gamma``),
+        ``delta_deg`` and ``gamma_deg`` (each angle alone; these override
+        the offset's).
+
+    Returns
+    -------
+    dict
+        The ``Driveline`` fields among ``delta``, ``gamma`` that ``values``
+        sets.
+    """
+    out = {}
+    if "offset_deg" in values:
+        out["delta"] = math.radians(values["offset_deg"])
+        out["gamma"] = -out["delta"]
+    if "delta_deg" in values:
+        out["delta"] = math.radians(values["delta_deg"])
+    if "gamma_deg" in values:
+        out["gamma"] = math.radians(values["gamma_deg"])
+    return out
+
+
 @dataclass(frozen=True)
 class Driveline:
     """Parameters of the segmented driveline (ND, Eq. 19-22), with its model.
