@@ -41,15 +41,16 @@ def _layer_correction(A, Bf, H, N, omega, lam, V, W, denom, layers):
     for side in (1, -1):
         outer = side * np.arange(N + 1, N + layers * H + 1)
         nO = outer.size
-        g = np.zeros((m_count, nO, s), dtype=complex)
+        # g = (P_OI - lam B_OI) v, as (nO, s, m)
+        g = np.zeros((nO, s, m_count), dtype=complex)
         G_oo = np.zeros((nO, s, nO, s), dtype=complex)
         B_oo = np.zeros((nO, s, nO, s), dtype=complex)
         for a, k in enumerate(outer):
             for m in inside[np.abs(inside - k) <= H]:
                 h = k - m
                 vm = V[m + N]  # (s, m_count)
-                g[:, a, :] += ((A[h + H] - 1j * m * omega * Bf[h + H]) @ vm).T
-                g[:, a, :] -= lam[:, None] * (Bf[h + H] @ vm).T
+                Bv = Bf[h + H] @ vm
+                g[a] += (A[h + H] - 1j * m * omega * Bf[h + H]) @ vm - Bv * lam[None, :]
             for b, m in enumerate(outer):
                 h = k - m
                 if abs(h) <= H:
@@ -58,13 +59,14 @@ def _layer_correction(A, Bf, H, N, omega, lam, V, W, denom, layers):
         G_oo = G_oo.reshape(nO * s, nO * s)
         B_oo = B_oo.reshape(nO * s, nO * s)
         P = G_oo[None, :, :] - lam[:, None, None] * B_oo[None, :, :]
-        y = -np.linalg.solve(P, g.reshape(m_count, nO * s, 1)).reshape(m_count, nO, s)
+        rhs = np.transpose(g.reshape(nO * s, m_count))[:, :, None]
+        y = -np.linalg.solve(P, rhs)[:, :, 0].reshape(m_count, nO, s)
+        y = np.transpose(y, (1, 2, 0))  # (nO, s, m)
         for b, m in enumerate(outer):
             for k in inside[np.abs(inside - m) <= H]:
                 h = k - m
-                Gy = y[:, b, :] @ (A[h + H] - 1j * m * omega * Bf[h + H]).T  # (m_count, s)
-                By = y[:, b, :] @ Bf[h + H].T
-                total += np.einsum("sj,js->j", W[k + N].conj(), Gy - lam[:, None] * By)
+                Gy = (A[h + H] - 1j * m * omega * Bf[h + H]) @ y[b] - (Bf[h + H] @ y[b]) * lam[None, :]
+                total += np.sum(W[k + N].conj() * Gy, axis=0)
     return total / denom
 
 
@@ -92,6 +94,13 @@ def eigenvalue_conditions(system: PeriodicSystem, N: int, V, W) -> np.ndarray:
 
 
 def _full_B(system):
+    cache = system._cache
+    if "full_B" not in cache:
+        cache["full_B"] = _compute_full_B(system)
+    return cache["full_B"]
+
+
+def _compute_full_B(system):
     A, B = _state_coefficients(system)
     H = (A.shape[0] - 1) // 2
     if B is None:
@@ -107,8 +116,8 @@ def _wbv(system, N, V, W):
     for h in range(-H, H + 1):
         lo, hi = max(-N, -N + h), min(N, N + h)
         if lo <= hi:
-            BV[lo + N : hi + N + 1] += np.einsum("ab,kbj->kaj", Bf[h + H], V[lo - h + N : hi - h + N + 1])
-    return np.einsum("ksj,ksj->j", W.conj(), BV)
+            BV[lo + N : hi + N + 1] += Bf[h + H] @ V[lo - h + N : hi - h + N + 1]
+    return np.sum(W.conj() * BV, axis=(0, 1))
 
 
 def truncation_corrections(system: PeriodicSystem, N: int, lam, V, W) -> np.ndarray:

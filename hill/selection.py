@@ -45,7 +45,7 @@ import numpy as np
 
 from .hill_matrix import HillSpectrum
 
-__all__ = ["select_exponents", "Selection"]
+__all__ = ["select_exponents", "central_classes", "Selection"]
 
 #: Eigenvectors whose centroid is within this many harmonics of zero are the
 #: "central" ones used to locate the gap in fractional centroids; each class
@@ -105,6 +105,38 @@ def select_exponents(spec: HillSpectrum, s: int, n_dof: int, omega: float) -> Se
     energy = _energies(spec, n_dof)
     k = np.arange(-N, N + 1)
     centroid = energy.sum(axis=2) @ k
+    lo, hi = _window(centroid)
+    chosen = np.flatnonzero((centroid >= lo) & (centroid < hi))
+    if chosen.size == s:
+        return Selection(chosen, "centroid-window", energy, centroid)
+    return Selection(_greedy(spec, centroid, s, omega), "greedy", energy, centroid)
+
+
+def _is_copy(lam_i, V_i, lam_j, V_j, omega: float) -> bool:
+    """Is eigenpair ``i`` a shifted copy of eigenpair ``j`` (the same class)?
+
+    Copies have folded exponents equal to ``DUPLICATE_EXPONENT_TOL * omega``
+    and eigenvectors that overlap by at least ``DUPLICATE_OVERLAP`` once
+    shifted by the harmonic offset ``m`` between them (``Y'_k = Y_{k+m}``).
+    """
+    m = int(np.round((lam_i.imag - lam_j.imag) / omega))
+    if abs(lam_i - lam_j - 1j * m * omega) > DUPLICATE_EXPONENT_TOL * omega:
+        return False
+    K = V_j.shape[0]
+    if abs(m) >= K:
+        return False
+    shifted = np.zeros_like(V_j)
+    if m >= 0:
+        shifted[: K - m] = V_j[m:]
+    else:
+        shifted[-m:] = V_j[: K + m]
+    num = abs(np.vdot(shifted.ravel(), V_i.ravel()))
+    den = np.linalg.norm(shifted) * np.linalg.norm(V_i)
+    return bool(den > 0 and num / den >= DUPLICATE_OVERLAP)
+
+
+def _window(centroid: np.ndarray) -> tuple[float, float]:
+    """The centroid window ``[edge - 1, edge)``, edge in the largest gap of fractional centroids."""
     central = np.abs(centroid) <= CENTRAL_RADIUS
     frac = np.sort(np.mod(centroid[central], 1.0))
     if frac.size:
@@ -113,43 +145,50 @@ def select_exponents(spec: HillSpectrum, s: int, n_dof: int, omega: float) -> Se
         edge = np.mod(frac[g] + 0.5 * gaps[g], 1.0)
     else:
         edge = 0.5
-    # window [edge - 1, edge) with edge in [0, 1): the more central of the two
-    # unit windows whose edges lie in the gap
-    lo, hi = edge - 1.0, edge
-    chosen = np.flatnonzero((centroid >= lo) & (centroid < hi))
-    if chosen.size == s:
-        return Selection(chosen, "centroid-window", energy, centroid)
-    return Selection(_greedy(spec, centroid, s, omega), "greedy", energy, centroid)
+    return edge - 1.0, edge
+
+
+def central_classes(lam, V, centroid, omega: float) -> bool:
+    """Are these eigenpairs one central copy of each of distinct Floquet classes?
+
+    True when every centroid lies in the centroid window placed by the rule
+    above from these eigenvectors alone, and no pair is a shifted copy of
+    one another (:func:`_is_copy`).  ``len(lam)`` distinct, non-copy
+    eigenpairs of a truncated Hill problem inside one unit window of
+    centroids are exactly what the centroid-window rule selects when
+    ``len(lam)`` is the state dimension.
+
+    Parameters
+    ----------
+    lam : ndarray of complex, shape (m,)
+        Unfolded eigenvalues.
+    V : ndarray, shape (2N+1, s, m)
+        Their eigenvectors.
+    centroid : ndarray, shape (m,)
+    omega : float
+
+    Returns
+    -------
+    bool
+    """
+    lo, hi = _window(centroid)
+    if not np.all((centroid >= lo) & (centroid < hi)):
+        return False
+    # only pairs whose folded exponents agree can be copies
+    d = lam[:, None] - lam[None, :]
+    d = np.abs(d - 1j * omega * np.round(d.imag / omega))
+    close = np.argwhere(np.tril(d <= DUPLICATE_EXPONENT_TOL * omega, -1))
+    return not any(_is_copy(lam[i], V[:, :, i], lam[j], V[:, :, j], omega) for i, j in close)
 
 
 def _greedy(spec: HillSpectrum, centroid: np.ndarray, s: int, omega: float) -> np.ndarray:
     lam = spec.eigenvalues
     V = spec.eigenvectors
-    K = V.shape[0]
     order = np.argsort(np.abs(centroid), kind="stable")
     taken: list[int] = []
     for i in order:
         if len(taken) == s:
             break
-        dup = False
-        for j in taken:
-            m = int(np.round((lam[i].imag - lam[j].imag) / omega))
-            if abs(lam[i] - lam[j] - 1j * m * omega) > DUPLICATE_EXPONENT_TOL * omega:
-                continue
-            # copy of j shifted by m: Y'_k = Y_{k+m}
-            a = V[:, :, j]
-            b = V[:, :, i]
-            if m >= 0:
-                shifted = np.zeros_like(a)
-                shifted[: K - m] = a[m:]
-            else:
-                shifted = np.zeros_like(a)
-                shifted[-m:] = a[: K + m]
-            num = abs(np.vdot(shifted.ravel(), b.ravel()))
-            den = np.linalg.norm(shifted) * np.linalg.norm(b)
-            if den > 0 and num / den >= DUPLICATE_OVERLAP:
-                dup = True
-                break
-        if not dup:
+        if not any(_is_copy(lam[i], V[:, :, i], lam[j], V[:, :, j], omega) for j in taken):
             taken.append(int(i))
     return np.array(taken, dtype=int)

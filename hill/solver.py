@@ -10,7 +10,9 @@ import numpy as np
 from .correction import eigenvalue_conditions, truncation_corrections
 from .hill_matrix import hill_spectrum
 from .result import ConvergenceWarning, FloquetResult, canonical_exponents, exponent_distance
-from .selection import select_exponents
+from .selection import central_classes, select_exponents
+from .selection import DUPLICATE_EXPONENT_TOL as DUPLICATE_TOL
+from .structured import Chain, mean_start, null_vector, solve_structured
 from .system import PeriodicSystem
 
 __all__ = ["analyze", "DEFAULT_MAX_SIZE"]
@@ -58,6 +60,17 @@ STALL_MIN_CHANGE = 1e-2
 #: Smallest truncation tried first by the adaptive scheme.
 MIN_HARMONICS = 2
 
+#: Real systems: a start whose folded exponent lies within this fraction of
+#: omega of the real axis or of the strip edge is solved together with its
+#: conjugate partner instead of being mirrored from it, since a real
+#: multiplier (its own conjugate) may form there.  Only speed depends on it:
+#: a wrong mirror fails the class check and the dense path decides.
+SELF_CONJUGATE_BAND = 0.05
+
+#: Rounds of start repair (a non-central copy moved to the centre, a
+#: duplicated class sent to another root) before the dense path decides.
+REPAIR_ROUNDS = 2
+
 
 def _sort_key(lam: np.ndarray) -> np.ndarray:
     # decreasing real part, ties (to rounding) by increasing imaginary part
@@ -73,13 +86,168 @@ def _pencil_scale(system: PeriodicSystem, N: int) -> float:
     return 1.0 + c["K"] + c["C"] + N * system.omega * max(1.0, c["M"])
 
 
-def _solve(system: PeriodicSystem, N: int):
-    """One truncation: selected, corrected exponents and their data."""
+def _solve(system: PeriodicSystem, N: int, start=None, chain=None, timings=None):
+    """One truncation: selected, corrected exponents and their data.
+
+    With a ``start`` (unfolded exponents and central-harmonic vectors of a
+    nearby solution) and a structured ``chain``, the wanted eigenpairs are
+    refined by :mod:`hill.structured` and verified; if that does not yield a
+    verified set of one central eigenpair per Floquet class, the dense
+    eigen-decomposition decides.
+    """
+    t0 = time.perf_counter()
+    if start is not None and chain is not None:
+        found = _structured_eigenpairs(system, N, start, chain)
+        if found is not None:
+            _tick(timings, "structured", t0)
+            return _finish(system, N, *found, timings=timings)
+        _tick(timings, "structured-failed", t0)
+        t0 = time.perf_counter()
     spec = hill_spectrum(system, N)
+    _tick(timings, "dense-eig", t0)
+    t0 = time.perf_counter()
     sel = select_exponents(spec, system.state_dim, system.n, system.omega)
     raw = spec.eigenvalues[sel.index]
     V = spec.eigenvectors[:, :, sel.index]
     W = spec.left_eigenvectors(sel.index)
+    # distance to the nearest other eigenvalue of the truncation
+    dist = np.abs(spec.eigenvalues[None, :] - raw[:, None])
+    dist[np.arange(raw.size), sel.index] = np.inf
+    _tick(timings, "selection", t0)
+    energy = sel.energy[sel.index]
+    return _finish(system, N, raw, V, W, energy, sel.centroid[sel.index], dist.min(axis=1), sel.rule, spec.solver, timings=timings)
+
+
+def _tick(timings, key, t0):
+    if timings is not None:
+        timings[key] = timings.get(key, 0.0) + time.perf_counter() - t0
+
+
+def _structured_eigenpairs(system, N, start, chain):
+    """Verified central eigenpairs by the structured solver, or None.
+
+    A start that converged to a non-central copy is moved to the central one
+    and solved again; when two starts converged to one class (so exactly one
+    class is missing), the second restarts from the missing exponent that
+    Liouville's formula gives (sum of exponents = mean trace, mod i omega).  At most ``REPAIR_ROUNDS`` such
+    rounds; what still fails the class check goes to the dense path.
+    """
+    lam0, v0 = start
+    s = system.state_dim
+    omega = system.omega
+    nq = chain.n
+    solve, partner = _conjugate_plan(lam0, omega) if system.is_real else (np.arange(lam0.size), np.zeros(0, int))
+    starts_l, starts_v = lam0[solve].astype(complex), v0[solve].astype(complex)
+    for _ in range(REPAIR_ROUNDS + 1):
+        sol = solve_structured(chain, N, starts_l, starts_v)
+        if not sol.converged.all():
+            return None
+        raw, V, W = sol.eigenvalues, sol.V, sol.W
+        if partner.size:
+            # the conjugate class of a real system: conj(lam), Y'_k = conj(Y_-k)
+            raw = np.concatenate([raw, raw[partner].conj()])
+            V = np.concatenate([V, V[::-1, :, partner].conj()], axis=2)
+            W = np.concatenate([W, W[::-1, :, partner].conj()], axis=2)
+        if raw.size != s:
+            return None
+        energy = _structured_energy(V, system.n)
+        centroid = energy.sum(axis=2) @ np.arange(-N, N + 1)
+        if central_classes(raw, V, centroid, omega):
+            break
+        new = _repair_starts(chain, N, raw, V, centroid, solve.size, starts_l, omega)
+        if new is None:
+            return None
+        for j, (lam_j, v_j) in new.items():
+            starts_l[j], starts_v[j] = lam_j, v_j
+    else:
+        return None
+    K = 2 * N + 1
+    # gap to the nearest other eigenvalue: the other classes' copies and this
+    # class's own copies (i m omega away) stand for the truncated spectrum
+    m = np.arange(-K + 1, K)
+    copies = raw[None, :, None] + 1j * omega * m[None, None, :]
+    dist = np.abs(copies - raw[:, None, None])
+    dist[np.arange(s), np.arange(s), K - 1] = np.inf
+    gap = dist.reshape(s, -1).min(axis=1)
+    return raw, V, W, energy, centroid, gap, "centroid-window", "structured"
+
+
+def _repair_starts(chain, N, raw, V, centroid, n_solved, starts, omega):
+    """New starts for the solved eigenpairs that broke the class check, or None."""
+    from .selection import _is_copy, _window
+
+    lo, hi = _window(centroid)
+    new = {}
+    for j in np.flatnonzero((centroid < lo) | (centroid >= hi)):
+        m = int(np.floor(centroid[j] - lo))
+        if j >= n_solved or abs(m) > N:
+            return None
+        # the copy (lam + i m omega, Y_{k+m}) is centred m harmonics lower
+        new[int(j)] = (raw[j] + 1j * m * omega, V[N + m, : chain.n, j])
+    d = raw[:, None] - raw[None, :]
+    d = np.abs(d - 1j * omega * np.round(d.imag / omega))
+    pairs = [
+        (int(i), int(j))
+        for i, j in np.argwhere(np.tril(d <= DUPLICATE_TOL * omega, -1))
+        if _is_copy(raw[i], V[:, :, i], raw[j], V[:, :, j], omega)
+    ]
+    if len(pairs) > 1:
+        return None
+    if pairs:
+        # one class taken twice, so exactly one is missing: Liouville's
+        # formula, sum of exponents = mean trace (mod i omega), gives it
+        k = max(pairs[0]) if max(pairs[0]) < n_solved else min(pairs[0])
+        if k >= n_solved or k in new:
+            return None
+        missing = chain.system.mean_trace() - (raw.sum() - raw[k])
+        missing += 1j * omega * np.round((starts[k] - missing).imag / omega)
+        new[k] = (missing, null_vector(chain, N, missing))
+    return new or None
+
+
+def _conjugate_plan(lam0, omega):
+    """Which starts to solve for a real system, and whose conjugate to add.
+
+    Starts come in conjugate pairs; one of a pair is solved and the other is
+    its conjugate, except where the folded exponent is within
+    ``SELF_CONJUGATE_BAND * omega`` of the real axis or the strip edge: a real
+    multiplier may form there, which is its own conjugate, so both members
+    are solved.  Returns (indices to solve, positions among those whose
+    conjugates are added).
+    """
+    lam0 = np.asarray(lam0)
+    im = np.mod(lam0.imag + 0.5 * omega, omega) - 0.5 * omega
+    near = (np.abs(im) < SELF_CONJUGATE_BAND * omega) | (0.5 * omega - np.abs(im) < SELF_CONJUGATE_BAND * omega)
+    taken = np.zeros(lam0.size, dtype=bool)
+    solve, partner = [], []
+    for i in np.argsort(-lam0.imag, kind="stable"):
+        if taken[i]:
+            continue
+        taken[i] = True
+        if near[i] or lam0[i].imag <= 0:
+            solve.append(i)
+            continue
+        d = np.abs(lam0 - lam0[i].conj())
+        d[taken] = np.inf
+        j = int(np.argmin(d))
+        if d[j] <= 1e-8 * (1.0 + abs(lam0[i])):
+            taken[j] = True
+            partner.append(len(solve))
+        solve.append(i)
+    return np.array(solve, dtype=int), np.array(partner, dtype=int)
+
+
+def _structured_energy(V, n_dof):
+    e = np.abs(V[:, :n_dof, :]) ** 2
+    e = np.transpose(e, (2, 0, 1))
+    tot = e.sum(axis=(1, 2), keepdims=True)
+    tot[tot == 0] = 1.0
+    return e / tot
+
+
+def _finish(system, N, raw, V, W, energy, centroid, gap, rule, solver, timings=None):
+    """Truncation correction, rounding and reporting data of selected eigenpairs."""
+    t0 = time.perf_counter()
     dlam = truncation_corrections(system, N, raw, V, W)
     # rounding: eps * |pencil| * condition number of each eigenvalue, at most
     # the sqrt(eps) sensitivity of a (2x2) Jordan block
@@ -90,20 +258,19 @@ def _solve(system: PeriodicSystem, N: int):
         rounding = np.minimum(ROUNDING_FACTOR * eps * scale * kappa, np.sqrt(eps) * scale)
     # first-order perturbation holds while the correction is small next to
     # the distance to the nearest other eigenvalue of the truncation
-    dist = np.abs(spec.eigenvalues[None, :] - raw[:, None])
-    dist[np.arange(raw.size), sel.index] = np.inf
-    gap = dist.min(axis=1)
     valid = np.isfinite(dlam) & (np.abs(dlam) <= PERTURBATIVE_FRACTION * gap)
     corrected = raw + np.where(valid, dlam, 0)
     lam = canonical_exponents(corrected, system.omega)
     shift = np.round((corrected.imag - lam.imag) / system.omega).astype(int)
     # per-harmonic decay of the eigenvectors at the truncation edge
-    e = sel.energy[sel.index].sum(axis=2)  # (m, 2N+1)
+    e = energy.sum(axis=2)  # (m, 2N+1)
     edge = np.maximum(e[:, 0], e[:, -1])
     inner = np.maximum(e[:, 1], e[:, -2]) if N >= 1 else edge
     with np.errstate(all="ignore"):
         decay = float(np.max(np.where(inner > 0, edge / inner, 1.0)))
     order = _sort_key(lam)
+    nq = system.n if system.order == 2 else system.state_dim
+    _tick(timings, "correction", t0)
     return {
         "N": N,
         "exponents": lam[order],
@@ -114,10 +281,13 @@ def _solve(system: PeriodicSystem, N: int):
         "condition": kappa[order],
         "decay": decay,
         "shift": shift[order],
-        "energy": sel.energy[sel.index][order],
-        "centroid": sel.centroid[sel.index][order],
-        "rule": sel.rule,
-        "solver": spec.solver,
+        "energy": energy[order],
+        "centroid": centroid[order],
+        "rule": rule,
+        "solver": solver,
+        # start of a neighbouring solve: unfolded corrected exponents and
+        # the central harmonic of their eigenvectors
+        "start": (corrected[order], np.ascontiguousarray(V[N, :nq, :][:, order].T)),
     }
 
 
@@ -216,7 +386,8 @@ def analyze(
     tol: float = 1e-10,
     *,
     max_harmonics: int | None = None,
-    guess: int | None = None,
+    guess: "int | FloquetResult | None" = None,
+    solver: str = "auto",
 ) -> FloquetResult:
     """Floquet exponents of a periodic system by Hill's method.
 
@@ -288,27 +459,45 @@ def analyze(
     elif isinstance(max_harmonics, bool) or not isinstance(max_harmonics, (int, np.integer)) or max_harmonics < 1:
         raise ValueError(f"max_harmonics must be a positive integer, got {max_harmonics!r}")
 
+    start = None
+    if isinstance(guess, FloquetResult):
+        start = _start_of(guess, system)
+        guess = guess.harmonics
     if guess is not None:
         if isinstance(guess, bool) or not isinstance(guess, (int, np.integer)) or guess < 1:
-            raise ValueError(f"guess must be a positive integer, got {guess!r}")
+            raise ValueError(f"guess must be a positive integer or a FloquetResult of hill.analyze, got {guess!r}")
         guess = int(min(guess, max_harmonics))
+    if solver not in ("auto", "dense"):
+        raise ValueError(f"solver must be 'auto' or 'dense', got {solver!r}")
 
     t_start = time.perf_counter()
+    timings: dict[str, float] = {}
     omega = system.omega
     accepted_single = False
     history = []
     stalled = False
+    chain = None
+    if solver == "auto" and H == 1:
+        chain = Chain(system)
+        if start is None:
+            t0 = time.perf_counter()
+            start = mean_start(system)
+            _tick(timings, "start", t0)
+
+    def level(N, start):
+        return _solve(system, N, start, chain, timings)
+
     if harmonics is not None:
         if isinstance(harmonics, bool) or not isinstance(harmonics, (int, np.integer)) or harmonics < 1:
             raise ValueError(f"harmonics must be a positive integer, got {harmonics!r}")
-        runs = [_solve(system, int(harmonics))]
+        runs = [level(int(harmonics), start)]
         consistent = True
     elif H == 0:
         # constant coefficients: every truncation is exact
-        runs = [_solve(system, 1)]
+        runs = [_solve(system, 1, timings=timings)]
         consistent = True
     else:
-        runs = [_solve(system, max(MIN_HARMONICS, 2 * H) if guess is None else guess)]
+        runs = [level(max(MIN_HARMONICS, 2 * H) if guess is None else guess, start)]
         consistent = False
         if guess is not None and _single_level_ok(runs[0], system, tol):
             consistent = accepted_single = True
@@ -316,7 +505,7 @@ def analyze(
             N_next = _predict_harmonics(runs, tol, H, max_harmonics)
             if N_next <= runs[-1]["N"]:
                 break
-            runs.append(_solve(system, N_next))
+            runs.append(level(N_next, runs[-1]["start"]))
             change = exponent_distance(runs[-1]["exponents"], runs[-2]["exponents"], omega)
             history.append((N_next, change))
             consistent = _consistent(runs[-2], runs[-1], change, tol)
@@ -357,6 +546,8 @@ def analyze(
         info={
             "selection": final["rule"],
             "eigensolver": final["solver"],
+            "eigensolvers": [r["solver"] for r in runs],
+            "start": final["start"],
             "history": history,
             "harmonic_shift": final["shift"],
             "condition": final["condition"],
@@ -369,6 +560,7 @@ def analyze(
             "stalled": stalled,
             "matrix_size": s * (2 * final["N"] + 1),
             "time": elapsed,
+            "timings": timings,
         },
     )
     if not converged:
@@ -381,3 +573,17 @@ def analyze(
             stacklevel=2,
         )
     return result
+
+
+def _start_of(result: FloquetResult, system: PeriodicSystem):
+    """Start exponents and central vectors of a previous Hill result."""
+    start = result.info.get("start") if result.method == "hill" else None
+    nq = system.n if system.order == 2 else system.state_dim
+    if start is None:
+        raise ValueError("guess must be a FloquetResult of hill.analyze (it carries no start data)")
+    lam, v = start
+    if lam.shape != (system.state_dim,) or v.shape != (system.state_dim, nq):
+        raise ValueError(
+            f"guess is the result of a system with {lam.size} exponents; this system has {system.state_dim}"
+        )
+    return lam, v

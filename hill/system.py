@@ -300,6 +300,11 @@ class PeriodicSystem:
         return max((c.shape[0] - 1) // 2 for c in self.coefficients.values())
 
     @cached_property
+    def _cache(self) -> dict:
+        """Derived arrays of this (immutable) system, computed once on demand."""
+        return {}
+
+    @cached_property
     def is_real(self) -> bool:
         """True if every coefficient is real for real ``t``."""
         return all(
