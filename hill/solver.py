@@ -138,29 +138,24 @@ def _structured_eigenpairs(system, N, start, chain):
     nq = chain.n
     solve, partner = _conjugate_plan(lam0, omega) if system.is_real else (np.arange(lam0.size), np.zeros(0, int))
     starts_l, starts_v = lam0[solve].astype(complex), v0[solve].astype(complex)
-    for _ in range(REPAIR_ROUNDS + 1):
-        sol = solve_structured(chain, N, starts_l, starts_v)
+    sol = solve_structured(chain, N, starts_l, starts_v)
+    for round_ in range(REPAIR_ROUNDS + 1):
         if not sol.converged.all():
             return None
-        raw, V, W = sol.eigenvalues, sol.V, sol.W
-        if partner.size:
-            # the conjugate class of a real system: conj(lam), Y'_k = conj(Y_-k)
-            raw = np.concatenate([raw, raw[partner].conj()])
-            V = np.concatenate([V, V[::-1, :, partner].conj()], axis=2)
-            W = np.concatenate([W, W[::-1, :, partner].conj()], axis=2)
+        raw, V, W = _with_partners(sol, partner)
         if raw.size != s:
             return None
         energy = _structured_energy(V, system.n)
         centroid = energy.sum(axis=2) @ np.arange(-N, N + 1)
         if central_classes(raw, V, centroid, omega):
             break
-        new = _repair_starts(chain, N, raw, V, centroid, solve.size, starts_l, omega)
+        new = _repair_starts(chain, N, raw, V, centroid, solve.size, starts_l, omega) if round_ < REPAIR_ROUNDS else None
         if new is None:
             return None
-        for j, (lam_j, v_j) in new.items():
-            starts_l[j], starts_v[j] = lam_j, v_j
-    else:
-        return None
+        idx = np.array(sorted(new))
+        for j in idx:
+            starts_l[j], starts_v[j] = new[j]
+        sol = _splice(sol, idx, solve_structured(chain, N, starts_l[idx], starts_v[idx]))
     K = 2 * N + 1
     # gap to the nearest other eigenvalue: the other classes' copies and this
     # class's own copies (i m omega away) stand for the truncated spectrum
@@ -169,21 +164,58 @@ def _structured_eigenpairs(system, N, start, chain):
     dist = np.abs(copies - raw[:, None, None])
     dist[np.arange(s), np.arange(s), K - 1] = np.inf
     gap = dist.reshape(s, -1).min(axis=1)
-    return raw, V, W, energy, centroid, gap, "centroid-window", "structured"
+    from .correction import _wbv
+
+    _, Q, Z = _with_partners(sol, partner, "Q", "Z")
+    with np.errstate(all="ignore"):
+        dlam = chain.truncation_correction(raw, Q, Z, _wbv(system, N, V, W), N)
+    dlam[~np.isfinite(dlam)] = np.inf
+    remainder = np.concatenate([sol.remainder, sol.remainder[partner]])
+    return raw, V, W, energy, centroid, gap, "centroid-window", "structured", dlam, remainder
+
+
+def _with_partners(sol, partner, *fields):
+    """Eigenvalues and vector fields of ``sol`` with the mirrored conjugate classes appended.
+
+    The conjugate class of a real system has ``conj(lam)`` and vectors
+    ``Y'_k = conj(Y_-k)``.
+    """
+    fields = fields or ("V", "W")
+    raw = sol.eigenvalues
+    out = [getattr(sol, f) for f in fields]
+    if partner.size:
+        raw = np.concatenate([raw, raw[partner].conj()])
+        out = [np.concatenate([X, X[::-1, :, partner].conj()], axis=2) for X in out]
+    return (raw, *out)
+
+
+def _splice(sol, idx, part):
+    """``sol`` with the eigenpairs ``idx`` replaced by those of ``part``."""
+    def put(a, b, axis):
+        a = a.copy()
+        if axis == 0:
+            a[idx] = b
+        else:
+            a[:, :, idx] = b
+        return a
+
+    return type(sol)(
+        eigenvalues=put(sol.eigenvalues, part.eigenvalues, 0),
+        V=put(sol.V, part.V, 2),
+        W=put(sol.W, part.W, 2),
+        Q=put(sol.Q, part.Q, 2),
+        Z=put(sol.Z, part.Z, 2),
+        converged=put(sol.converged, part.converged, 0),
+        remainder=put(sol.remainder, part.remainder, 0),
+        iterations=max(sol.iterations, part.iterations),
+    )
 
 
 def _repair_starts(chain, N, raw, V, centroid, n_solved, starts, omega):
     """New starts for the solved eigenpairs that broke the class check, or None."""
     from .selection import _is_copy, _window
 
-    lo, hi = _window(centroid)
     new = {}
-    for j in np.flatnonzero((centroid < lo) | (centroid >= hi)):
-        m = int(np.floor(centroid[j] - lo))
-        if j >= n_solved or abs(m) > N:
-            return None
-        # the copy (lam + i m omega, Y_{k+m}) is centred m harmonics lower
-        new[int(j)] = (raw[j] + 1j * m * omega, V[N + m, : chain.n, j])
     d = raw[:, None] - raw[None, :]
     d = np.abs(d - 1j * omega * np.round(d.imag / omega))
     pairs = [
@@ -197,11 +229,20 @@ def _repair_starts(chain, N, raw, V, centroid, n_solved, starts, omega):
         # one class taken twice, so exactly one is missing: Liouville's
         # formula, sum of exponents = mean trace (mod i omega), gives it
         k = max(pairs[0]) if max(pairs[0]) < n_solved else min(pairs[0])
-        if k >= n_solved or k in new:
+        if k >= n_solved:
             return None
         missing = chain.system.mean_trace() - (raw.sum() - raw[k])
         missing += 1j * omega * np.round((starts[k] - missing).imag / omega)
         new[k] = (missing, null_vector(chain, N, missing))
+    lo, hi = _window(np.delete(centroid, list(new)))
+    for j in np.flatnonzero((centroid < lo) | (centroid >= hi)):
+        if j in new:
+            continue
+        m = int(np.floor(centroid[j] - lo))
+        if j >= n_solved or abs(m) > N:
+            return None
+        # the copy (lam + i m omega, Y_{k+m}) is centred m harmonics lower
+        new[int(j)] = (raw[j] + 1j * m * omega, V[N + m, : chain.n, j])
     return new or None
 
 
@@ -245,10 +286,11 @@ def _structured_energy(V, n_dof):
     return e / tot
 
 
-def _finish(system, N, raw, V, W, energy, centroid, gap, rule, solver, timings=None):
+def _finish(system, N, raw, V, W, energy, centroid, gap, rule, solver, dlam=None, remainder=None, timings=None):
     """Truncation correction, rounding and reporting data of selected eigenpairs."""
     t0 = time.perf_counter()
-    dlam = truncation_corrections(system, N, raw, V, W)
+    if dlam is None:
+        dlam = truncation_corrections(system, N, raw, V, W)
     # rounding: eps * |pencil| * condition number of each eigenvalue, at most
     # the sqrt(eps) sensitivity of a (2x2) Jordan block
     eps = np.finfo(float).eps
@@ -256,6 +298,8 @@ def _finish(system, N, raw, V, W, energy, centroid, gap, rule, solver, timings=N
     kappa = eigenvalue_conditions(system, N, V, W)
     with np.errstate(invalid="ignore"):
         rounding = np.minimum(ROUNDING_FACTOR * eps * scale * kappa, np.sqrt(eps) * scale)
+    if remainder is not None:
+        rounding = rounding + remainder  # what the structured solver's last Newton step left
     # first-order perturbation holds while the correction is small next to
     # the distance to the nearest other eigenvalue of the truncation
     valid = np.isfinite(dlam) & (np.abs(dlam) <= PERTURBATIVE_FRACTION * gap)
@@ -411,14 +455,25 @@ def analyze(
     max_harmonics : int, optional
         Largest truncation the adaptive scheme may use; default: the largest
         whose Hill matrix has at most :data:`DEFAULT_MAX_SIZE` rows.
-    guess : int, optional
-        A truncation expected to suffice, typically the one a neighbouring
-        point of a sweep or a root search converged at (a warm start).  The
-        adaptive scheme solves it first and stops there if that single
-        truncation already meets ``tol`` by its own estimate (first-order
-        correction valid for every exponent, plus rounding, plus the
-        Liouville residual); otherwise it goes on adaptively from it.
-        Ignored when ``harmonics`` is given.
+    guess : int or FloquetResult, optional
+        A warm start.  A ``FloquetResult`` of this function for a nearby
+        system (a neighbouring point of a sweep or root search) gives its
+        truncation and, to the structured solver, its exponents and
+        eigenvectors as start values; an int gives a truncation only.  The
+        truncation is solved first and accepted alone if it meets ``tol`` by
+        its own estimate (first-order correction valid for every exponent,
+        plus rounding, plus the Liouville residual); otherwise the adaptive
+        scheme goes on from it.  Ignored when ``harmonics`` is given, except
+        for the start values.
+    solver : {"auto", "dense"}, optional
+        ``"auto"`` (default): for coefficients with one harmonic
+        (``bandwidth == 1``), the structured solver of :mod:`hill.structured`
+        (Newton on the matrix continued fraction, ``O(N n^3)``), whose
+        exponents are accepted only after the class check of
+        :func:`hill.selection.central_classes`, and the dense
+        eigen-decomposition wherever that check fails or the bandwidth is
+        larger.  ``"dense"``: the dense eigen-decomposition of the whole
+        truncated Hill matrix at every level (the reference).
 
     Returns
     -------
@@ -433,9 +488,10 @@ def analyze(
     Raises
     ------
     ValueError
-        If ``system`` is not a :class:`PeriodicSystem`, ``harmonics``,
-        ``max_harmonics`` or ``guess`` is not a positive integer, or ``tol``
-        is not positive.
+        If ``system`` is not a :class:`PeriodicSystem`, ``harmonics`` or
+        ``max_harmonics`` is not a positive integer, ``guess`` is neither a
+        positive integer nor a Hill result of a system of the same size,
+        ``solver`` is unknown, or ``tol`` is not positive.
 
     Warns
     -----

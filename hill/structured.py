@@ -54,6 +54,12 @@ MAX_ITERATIONS = 12
 #: the eigenvalue itself; one more step at that level changes nothing).
 STEP_EPS_FACTOR = 64.0
 
+#: A step at most this fraction of the one before is in the fast regime,
+#: where the next step is bounded by ``e_k^2 / e_{k-1}``; when that bound is
+#: below the rounding level the iteration stops without taking the step (and
+#: the bound is reported as the remainder).
+QUADRATIC_RATIO = 1e-2
+
 
 class Chain:
     """The block-tridiagonal polynomial Hill problem of a one-harmonic system.
@@ -93,41 +99,91 @@ class Chain:
         self.coef = np.stack(coef)
         self.P = len(coef)
 
-    def _poly(self, mu, h):
-        """``sum_p mu^p X^(p)_h`` and its derivative in ``mu``.
+    def truncation_correction(self, lam, Q, Z, denom, N: int) -> np.ndarray:
+        """First-order truncation corrections of eigenpairs of the truncation ``N``.
 
-        ``mu`` is (b,) with an int ``h``, or (J, 2, b) with ``h`` an int or
-        an array (2,) (one harmonic per side).  Returns arrays of shape
-        ``mu.shape + (n, n)``.
+        The same quantity as :func:`hill.correction.truncation_corrections`
+        (the outer harmonics ``+-(N+1)`` eliminated to first order), in the
+        ``n x n`` polynomial form: with ``O = +-(N+1)`` and ``e = +-N``,
+        ``q_O = -T_00(mu_O)^-1 T_{O-e}(mu_e) q_e`` and
+        ``dlam = -+sum_sides z_e^H T_{e-O}(mu_O) q_O / denom`` (minus for
+        second order, whose pencil rows are ``-T``).  (The velocity
+        harmonics of the first-order form are ``mu q`` exactly, so both forms
+        give the same numbers; ``denom`` is the first-order ``w^H B v``.)
+
+        Parameters
+        ----------
+        lam : ndarray, shape (m,)
+        Q, Z : ndarray, shape (2N+1, n, m)
+            Right and left polynomial-form eigenvectors.
+        denom : ndarray, shape (m,)
+        N : int
+
+        Returns
+        -------
+        ndarray, shape (m,)
+        """
+        T, _ = self.table(lam, N + 1)  # k = -(N+1)..N+1
+        K = 2 * N + 3
+        # row O, column e: harmonic +-1; row e, column O: harmonic -+1
+        T_out = np.stack([T[K - 2, :, 2], T[1, :, 0]])  # (2, m, n, n)
+        T_oo = np.stack([T[K - 1, :, 1], T[0, :, 1]])
+        T_in = np.stack([T[K - 1, :, 0], T[0, :, 2]])
+        q_e = np.stack([Q[-1], Q[0]]).transpose(0, 2, 1)  # (2, m, n)
+        z_e = np.stack([Z[-1], Z[0]]).transpose(0, 2, 1)
+        g = np.matmul(T_out, q_e[..., None])
+        q_O = -np.linalg.solve(T_oo, g)
+        num = np.matmul(z_e.conj()[..., None, :], np.matmul(T_in, q_O))[..., 0, 0]
+        # the first-order pencil's rows are -T (velocity rows, order 2) or T
+        # (order 1), and denom is that pencil's w^H B v
+        sign = -1.0 if self.system.order == 2 else 1.0
+        return sign * num.sum(axis=0) / denom
+
+    def table(self, lam: np.ndarray, N: int):
+        """``T_h(mu_k)`` and its derivative for ``h = -1, 0, 1`` and ``k = -N..N``.
+
+        Returns two arrays of shape (2N+1, b, 3, n, n), index ``k + N`` and
+        ``h + 1``: the coefficient blocks of every harmonic row ``k + h``
+        against column ``k`` of the batch of eigenvalue estimates ``lam``.
         """
         n, P = self.n, self.P
-        pw = np.empty(mu.shape + (P,), dtype=complex)  # mu^p
-        dpw = np.empty_like(pw)  # p mu^(p-1)
+        mu = lam[None, :] + (1j * self.omega) * np.arange(-N, N + 1)[:, None]  # (K, b)
+        pw = np.empty(mu.shape + (P,), dtype=complex)
+        dpw = np.empty_like(pw)
         pw[..., 0] = 1.0
         dpw[..., 0] = 0.0
         for p in range(1, P):
             pw[..., p] = pw[..., p - 1] * mu
             dpw[..., p] = p * pw[..., p - 1]
-        h = np.asarray(h)
-        if h.ndim == 0:
-            X = self.coef[:, int(h) + 1].reshape(P, n * n)
-            return (pw @ X).reshape(mu.shape + (n, n)), (dpw @ X).reshape(mu.shape + (n, n))
-        X = self.coef[:, h + 1].reshape(P, 2, n * n).transpose(1, 0, 2)  # (2, P, n n)
-        val = np.matmul(pw, X[None])  # (J, 2, b, n n)
-        der = np.matmul(dpw, X[None])
-        return val.reshape(mu.shape + (n, n)), der.reshape(mu.shape + (n, n))
+        X = self.coef.reshape(P, 3 * n * n)
+        shape = mu.shape + (3, n, n)
+        return (pw @ X).reshape(shape), (dpw @ X).reshape(shape)
 
     def eliminate(self, lam: np.ndarray, N: int):
-        """Chains at ``lam`` (shape (b,)): ``S`` (b, n, n) and the data of the extensions."""
-        omega = self.omega
-        j = np.arange(1, N + 1)
-        side = np.array([1, -1])
-        # mu at each level's harmonic and at its inner neighbour: (J, 2, b)
-        mu = lam[None, None, :] + 1j * omega * (j[:, None] * side[None, :])[:, :, None]
-        mu_in = lam[None, None, :] + 1j * omega * ((j - 1)[:, None] * side[None, :])[:, :, None]
-        D, dD = self._poly(mu, 0)
-        L, dL = self._poly(mu_in, side)  # row k = side*j, column side*(j-1): harmonic side
-        U, dU = self._poly(mu, -side)  # row side*(j-1), column side*j: harmonic -side
+        """Chains at ``lam`` (shape (b,)): ``S`` (b, n, n) and the data of the extensions.
+
+        Level ``j`` (index ``j - 1``) of side ``+`` holds harmonic ``j``, of
+        side ``-`` harmonic ``-j``; ``D_j = T_0(mu_{+-j})`` (row and column
+        ``+-j``), ``L_j = T_{+-1}(mu_{+-(j-1)})`` (row ``+-j``, column
+        ``+-(j-1)``), ``U_j = T_{-+1}(mu_{+-j})`` (row ``+-(j-1)``, column ``+-j``).
+        """
+        T, dT = self.table(lam, N)
+        up = np.arange(N + 1, 2 * N + 1)  # k = 1..N
+        dn = np.arange(N - 1, -1, -1)  # k = -1..-N
+        inner_up, inner_dn = up - 1, dn + 1
+
+        def sides(A, rows_up, rows_dn, h_up, h_dn):
+            return np.stack([A[rows_up, :, h_up], A[rows_dn, :, h_dn]], axis=1)  # (J, 2, b, n, n)
+
+        D = sides(T, up, dn, 1, 1)
+        L = sides(T, inner_up, inner_dn, 2, 0)
+        U = sides(T, up, dn, 0, 2)
+        out = {
+            "dD": sides(dT, up, dn, 1, 1),
+            "dL": sides(dT, inner_up, inner_dn, 2, 0),
+            "dU": sides(dT, up, dn, 0, 2),
+            "d00": dT[N, :, 1],
+        }
         X = np.empty_like(D)
         G = np.empty_like(D)
         below = None
@@ -137,11 +193,11 @@ class Chain:
             X[i] = Einv @ L[i]
             G[i] = U[i] @ Einv
             below = G[i] @ L[i]
-        mu0 = lam
-        S, d00 = self._poly(mu0, 0)
+        S = T[N, :, 1]
         if N:
             S = S - below[0] - below[1]
-        return S, {"X": X, "G": G, "dD": dD, "dL": dL, "dU": dU, "d00": d00}
+        out["X"], out["G"] = X, G
+        return S, out
 
     def extend_right(self, chain, v):
         """Right extension ``y_j = -X_j y_{j-1}``: (J, 2, b, n)."""
@@ -195,7 +251,12 @@ class StructuredSolution:
     V, W : ndarray, shape (2N+1, s, m)
         Right and left eigenvectors of the first-order Hill pencil as the
         dense path defines them (exponential basis, ``k = -N..N``).
+    Q, Z : ndarray, shape (2N+1, n, m)
+        Right and left eigenvectors of the polynomial form.
     converged : ndarray of bool, shape (m,)
+    remainder : ndarray, shape (m,)
+        Estimated error left by the last Newton step (a bound on the next
+        step, from the quadratic convergence measured on the last two).
     iterations : int
         Newton steps taken (the largest over the exponents).
     """
@@ -203,7 +264,10 @@ class StructuredSolution:
     eigenvalues: np.ndarray
     V: np.ndarray
     W: np.ndarray
+    Q: np.ndarray
+    Z: np.ndarray
     converged: np.ndarray
+    remainder: np.ndarray
     iterations: int
 
 
@@ -279,6 +343,8 @@ def _solve_structured(chain: Chain, N: int, lam0, v0) -> StructuredSolution:
     v = v / np.linalg.norm(v, axis=1, keepdims=True)
     m = lam.size
     done = np.zeros(m, dtype=bool)
+    last = np.full(m, np.inf)
+    remainder = np.zeros(m)
     eps = np.finfo(float).eps
     it = 0
     active = np.arange(m)
@@ -303,7 +369,16 @@ def _solve_structured(chain: Chain, N: int, lam0, v0) -> StructuredSolution:
         vn = np.where((nx > 0) & np.isfinite(nx), x / np.where(nx > 0, nx, 1.0), va)
         v[active] = vn
         scale = np.abs(la) + N * omega + 1.0
-        fin = (np.abs(step) <= STEP_EPS_FACTOR * eps * scale) | ~ok
+        a = np.abs(step)
+        prev = last[active]
+        # the next step, bounded by the last reduction ratio applied once more,
+        # e_k^2 / e_{k-1} (an over-estimate while convergence is quadratic)
+        with np.errstate(all="ignore"):
+            predicted = np.where(np.isfinite(prev) & (a <= QUADRATIC_RATIO * prev), a**2 / prev, np.inf)
+        floor = STEP_EPS_FACTOR * eps * scale
+        fin = (a <= floor) | (predicted <= floor) | ~ok
+        remainder[active] = np.where(a <= floor, 0.0, np.minimum(predicted, a))
+        last[active] = a
         # the chains of the last step serve the extensions: lam moved by a
         # rounding-level step since, which changes them at that level only
         idx = active[fin]
@@ -325,9 +400,10 @@ def _solve_structured(chain: Chain, N: int, lam0, v0) -> StructuredSolution:
         z = _safe_solve(np.conj(np.swapaxes(S, 1, 2)), z)
         z = z / np.linalg.norm(z, axis=1, keepdims=True)
     zs = chain.extend_left(ch, z)
-    V, W = _first_order_vectors(chain, N, lam, v, ys, z, zs)
+    Q, Z = _assemble(N, v, ys), _assemble(N, z, zs)
+    V, W = _first_order_vectors(chain, N, lam, Q, Z)
     finite = np.all(np.isfinite(V.reshape(-1, m)), axis=0) & np.all(np.isfinite(W.reshape(-1, m)), axis=0)
-    return StructuredSolution(lam, V, W, done & finite & np.isfinite(lam), it)
+    return StructuredSolution(lam, V, W, Q, Z, done & finite & np.isfinite(lam), remainder, it)
 
 
 def _assemble(N: int, center, ext):
@@ -340,11 +416,9 @@ def _assemble(N: int, center, ext):
     return out
 
 
-def _first_order_vectors(chain: Chain, N: int, lam, v, ys, z, zs):
+def _first_order_vectors(chain: Chain, N: int, lam, Q, Z):
     """First-order right and left eigenvectors of the dense pencil's convention."""
     system = chain.system
-    Q = _assemble(N, v, ys)  # right: q_k (second order) or x_k
-    Z = _assemble(N, z, zs)  # left: z_k
     if system.order == 1:
         return Q, Z
     omega = system.omega

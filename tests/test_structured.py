@@ -1,0 +1,185 @@
+"""The structured solver (Newton on the matrix continued fraction) on the hard cases.
+
+Every case is checked against two references nobody here tuned: the dense
+eigen-decomposition of the same truncation (``solver="dense"``) and the
+time-domain monodromy matrix (``floquet_ref``, DOP853).  Where a case is
+expected to stay on the structured path, the test also asserts that it did,
+so that a silent fallback to the dense path cannot make it pass.
+"""
+
+import numpy as np
+import pytest
+import scipy.special
+
+import floquet_ref
+import hill
+from hill.correction import _wbv, truncation_corrections
+from hill.hill_matrix import hill_spectrum
+from hill.structured import Chain, mean_start, solve_structured
+from hill.solver import _structured_eigenpairs
+
+from .references import mathieu, random_system, wrapped_error
+
+
+def _both(system, tol=1e-10, **kw):
+    return hill.analyze(system, tol=tol, **kw), hill.analyze(system, tol=tol, solver="dense", **kw)
+
+
+def _agree(fast, dense, ref, omega):
+    # each result is within its own error estimate of the truth, so two of
+    # them differ by at most the sum of the estimates
+    assert fast.converged and dense.converged
+    assert wrapped_error(fast.exponents, dense.exponents, omega) <= fast.error_estimate + dense.error_estimate
+    assert wrapped_error(fast.exponents, ref.exponents, omega) <= fast.error_estimate + ref.error_estimate
+
+
+FIRST_ORDER = hill.PeriodicSystem.first_order(
+    1.3, {0: np.array([[0.0, 1.0], [-2.0, -0.05]]), 1: (np.array([[0.0, 0.0], [0.8, 0.0]]), np.zeros((2, 2)))}
+)
+
+
+@pytest.mark.parametrize(
+    "s",
+    [
+        random_system(np.random.default_rng(2), 9, omega=2.0, depth=0.03),
+        random_system(np.random.default_rng(2), 9, omega=2.0, depth=0.03, vary_mass=False),
+        FIRST_ORDER,
+    ],
+    ids=["varying-mass", "constant-mass", "first-order"],
+)
+def test_eigenpairs_equal_the_dense_decomposition_of_the_same_truncation(s):
+    # Same truncated problem, two algorithms: eigenvalues agree to rounding
+    # (eps * |pencil| * condition ~ 1e-13 here) and eigenvectors are parallel.
+    N = 4
+    chain = Chain(s)
+    sol = solve_structured(chain, N, *mean_start(s))
+    assert sol.converged.all()
+    spec = hill_spectrum(s, N)
+    d = np.abs(sol.eigenvalues[:, None] - spec.eigenvalues[None, :]).min(axis=1)
+    assert d.max() < 1e-12
+    # the polynomial-form correction is the first-order-form one, to rounding
+    a = truncation_corrections(s, N, sol.eigenvalues, sol.V, sol.W)
+    b = chain.truncation_correction(sol.eigenvalues, sol.Q, sol.Z, _wbv(s, N, sol.V, sol.W), N)
+    assert np.abs(a - b).max() <= 1e-9 * np.abs(a).max()
+
+
+@pytest.mark.parametrize("vary_mass", [True, False])
+@pytest.mark.parametrize("seed", range(4))
+def test_random_systems_stay_structured_and_agree(seed, vary_mass):
+    s = random_system(np.random.default_rng(seed), 6, omega=2.0, depth=0.03, vary_mass=vary_mass)
+    fast, dense = _both(s)
+    _agree(fast, dense, floquet_ref.analyze(s), s.omega)
+    assert "structured" in fast.info["eigensolvers"]
+
+
+def test_high_natural_frequency_ratio():
+    # omega_n / omega = 25.7: the centred copy lives at harmonic 0 and its
+    # exponent has Im ~ 25.7 omega before folding (smallest-|Im| fails here).
+    w = 25.7
+    s = hill.PeriodicSystem.from_fourier(1.0, M=[[1.0]], C=[[0.02]], K={0: [[w * w]], 1: ([[0.5 * w]], [[0.0]])})
+    fast, dense = _both(s)
+    _agree(fast, dense, floquet_ref.analyze(s), s.omega)
+    assert fast.info["eigensolvers"][-1] == "structured"
+
+
+def test_negative_multipliers_inside_the_first_mathieu_tongue():
+    # Inside the first tongue the two exponents share Im = omega/2 (negative
+    # real multipliers), the case where the two classes' copies tie.  Cold,
+    # the mean system's starts +-i fold onto each other; warm-started from a
+    # neighbour inside the tongue both classes must come out.
+    q = 1.0
+    a = 0.5 * (scipy.special.mathieu_a(1, q) + scipy.special.mathieu_b(1, q))
+    inside = hill.analyze(mathieu(a, q))
+    s = mathieu(a + 0.01, q)
+    fast = hill.analyze(s, guess=inside)
+    dense = hill.analyze(s, solver="dense")
+    _agree(fast, dense, floquet_ref.analyze(s), s.omega)
+    assert fast.info["eigensolvers"][0] == "structured"
+    assert fast.exponents.real.max() > 0.1 and fast.exponents.real.min() < -0.1
+    assert np.allclose(np.abs(fast.exponents.imag), 1.0, atol=1e-8)
+
+
+def test_near_degenerate_exponents_entering_a_tongue():
+    # Seed 2 at omega = 2.02 sits inside a -1 tongue whose two real classes
+    # come from one complex pair at omega = 2: warm-started from there, both
+    # starts converge to one class and Liouville's formula must supply the
+    # other (the repair path); the answer must be the dense one.
+    s0 = random_system(np.random.default_rng(2), 9, omega=2.0, depth=0.03)
+    s1 = random_system(np.random.default_rng(2), 9, omega=2.02, depth=0.03)
+    prev = hill.analyze(s0, tol=1e-8)
+    fast = hill.analyze(s1, tol=1e-8, guess=prev)
+    dense = hill.analyze(s1, tol=1e-8, solver="dense")
+    _agree(fast, dense, floquet_ref.analyze(s1, tol=1e-8), s1.omega)
+    assert fast.info["eigensolvers"] == ["structured"]
+    edge = np.abs(np.abs(fast.exponents.imag) - 1.01) < 1e-9
+    assert edge.sum() == 2  # two distinct real-multiplier classes
+
+
+def test_time_varying_and_nearly_singular_mass():
+    # M(t) = 1 + 0.9 cos t: condition 19 over the period, far from the
+    # constant-mass folding; the pencil form must give the monodromy's answer.
+    # Both solvers under-estimate the error here by 1.3x (the same numbers to
+    # 1e-14: it is the first-order estimate, not the solver); the factor-2
+    # bound of tests/test_hill_references.py is what is asserted.
+    s = hill.PeriodicSystem.from_fourier(1.0, M={0: [[1.0]], 1: ([[0.9]], [[0.0]])}, C=[[0.05]], K=[[1.7]])
+    fast, dense = _both(s)
+    ref = floquet_ref.analyze(s, rtol=1e-13, atol=1e-15)
+    assert wrapped_error(fast.exponents, dense.exponents, s.omega) <= fast.error_estimate + dense.error_estimate
+    assert wrapped_error(fast.exponents, ref.exponents, s.omega) <= 2 * fast.error_estimate + ref.error_estimate
+    assert "structured" in fast.info["eigensolvers"]
+
+
+def test_first_order_system():
+    # x' = A(t) x with a one-harmonic A (a damped, parametrically forced
+    # oscillator written in first order, complex-free)
+    A = {0: [[0.0, 1.0], [-1.7, -0.03]], 1: ([[0.0, 0.0], [0.4, 0.0]], [[0.0, 0.0], [0.1, 0.0]])}
+    s = hill.PeriodicSystem.first_order(2.0, A=A)
+    fast, dense = _both(s)
+    _agree(fast, dense, floquet_ref.analyze(s), s.omega)
+    assert "structured" in fast.info["eigensolvers"]
+
+
+def test_complex_system_solves_every_class():
+    # a complex coefficient (no conjugate symmetry): every start is solved
+    s = hill.PeriodicSystem.from_fourier(1.0, M=[[1.0]], C=[[0.04]], K={0: [[3.1]], 1: ([[0.3 + 0.2j]], [[0.1j]])})
+    fast, dense = _both(s)
+    _agree(fast, dense, floquet_ref.analyze(s), s.omega)
+    assert "structured" in fast.info["eigensolvers"]
+
+
+def test_driveline_agrees_with_dense_and_time_domain():
+    s = hill.Driveline.offset(5.0, c_d=0.004).system(0.5625)
+    fast, dense = _both(s, tol=1e-8)
+    _agree(fast, dense, floquet_ref.analyze(s, tol=1e-8), s.omega)
+    assert not fast.stable
+
+
+def test_unrepairable_starts_are_refused_and_the_dense_path_decides():
+    # All starts equal: every Newton run lands on one class, which the class
+    # check must refuse (a silent duplicate would drop classes).
+    s = random_system(np.random.default_rng(1), 3, omega=2.0, depth=0.03)
+    lam, v = mean_start(s)
+    bad = (np.full_like(lam, lam[0]), np.repeat(v[:1], lam.size, axis=0))
+    assert _structured_eigenpairs(s, 4, bad, Chain(s)) is None
+    r = hill.analyze(s, harmonics=4)
+    assert wrapped_error(r.exponents, hill.analyze(s, harmonics=4, solver="dense").exponents, s.omega) < 1e-12
+
+
+def test_guess_from_a_system_of_another_size_is_refused():
+    small = hill.analyze(mathieu(1.0, 0.5))
+    big = random_system(np.random.default_rng(0), 2, omega=2.0)
+    with pytest.raises(ValueError, match="exponents"):
+        hill.analyze(big, guess=small)
+    with pytest.raises(ValueError, match="solver"):
+        hill.analyze(big, solver="fast")
+
+
+def test_wider_bandwidth_takes_the_dense_path():
+    # two harmonics couple harmonic 1 to -1 across the centre: no chain
+    s = hill.PeriodicSystem.from_fourier(
+        1.0, M=[[1.0]], C=[[0.02]], K={0: [[1.3]], 1: ([[0.2]], [[0.0]]), 2: ([[0.1]], [[0.0]])}
+    )
+    r = hill.analyze(s)
+    assert "structured" not in r.info["eigensolvers"]
+    with pytest.raises(ValueError, match="bandwidth"):
+        Chain(s)
