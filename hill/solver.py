@@ -149,7 +149,7 @@ def _structured_eigenpairs(system, N, start, chain):
         centroid = energy.sum(axis=2) @ np.arange(-N, N + 1)
         if central_classes(raw, V, centroid, omega):
             break
-        new = _repair_starts(chain, N, raw, V, centroid, solve.size, starts_l, omega) if round_ < REPAIR_ROUNDS else None
+        new = _repair_starts(chain, N, raw, V, centroid, solve.size, partner, starts_l, omega) if round_ < REPAIR_ROUNDS else None
         if new is None:
             return None
         idx = np.array(sorted(new))
@@ -211,7 +211,7 @@ def _splice(sol, idx, part):
     )
 
 
-def _repair_starts(chain, N, raw, V, centroid, n_solved, starts, omega):
+def _repair_starts(chain, N, raw, V, centroid, n_solved, partner, starts, omega):
     """New starts for the solved eigenpairs that broke the class check, or None."""
     from .selection import _is_copy, _window
 
@@ -235,11 +235,17 @@ def _repair_starts(chain, N, raw, V, centroid, n_solved, starts, omega):
         missing += 1j * omega * np.round((starts[k] - missing).imag / omega)
         new[k] = (missing, null_vector(chain, N, missing))
     lo, hi = _window(np.delete(centroid, list(new)))
-    for j in np.flatnonzero((centroid < lo) | (centroid >= hi)):
+    out = (centroid < lo) | (centroid >= hi)
+    for j in np.flatnonzero(out):
         if j in new:
             continue
+        if j >= n_solved:
+            # a mirrored conjugate follows its original's shift
+            if out[partner[j - n_solved]]:
+                continue
+            return None
         m = int(np.floor(centroid[j] - lo))
-        if j >= n_solved or abs(m) > N:
+        if abs(m) > N:
             return None
         # the copy (lam + i m omega, Y_{k+m}) is centred m harmonics lower
         new[int(j)] = (raw[j] + 1j * m * omega, V[N + m, : chain.n, j])

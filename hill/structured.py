@@ -123,12 +123,13 @@ class Chain:
         -------
         ndarray, shape (m,)
         """
-        T, _ = self.table(lam, N + 1)  # k = -(N+1)..N+1
-        K = 2 * N + 3
+        side = np.array([1, -1])
+        mu_O = lam[None, :] + (1j * self.omega * (N + 1)) * side[:, None]  # (2, m)
+        mu_e = lam[None, :] + (1j * self.omega * N) * side[:, None]
         # row O, column e: harmonic +-1; row e, column O: harmonic -+1
-        T_out = np.stack([T[K - 2, :, 2], T[1, :, 0]])  # (2, m, n, n)
-        T_oo = np.stack([T[K - 1, :, 1], T[0, :, 1]])
-        T_in = np.stack([T[K - 1, :, 0], T[0, :, 2]])
+        T_out = self._at(mu_e, side)  # (2, m, n, n)
+        T_oo = self._at(mu_O, np.zeros(2, dtype=int))
+        T_in = self._at(mu_O, -side)
         q_e = np.stack([Q[-1], Q[0]]).transpose(0, 2, 1)  # (2, m, n)
         z_e = np.stack([Z[-1], Z[0]]).transpose(0, 2, 1)
         g = np.matmul(T_out, q_e[..., None])
@@ -139,25 +140,12 @@ class Chain:
         sign = -1.0 if self.system.order == 2 else 1.0
         return sign * num.sum(axis=0) / denom
 
-    def table(self, lam: np.ndarray, N: int):
-        """``T_h(mu_k)`` and its derivative for ``h = -1, 0, 1`` and ``k = -N..N``.
-
-        Returns two arrays of shape (2N+1, b, 3, n, n), index ``k + N`` and
-        ``h + 1``: the coefficient blocks of every harmonic row ``k + h``
-        against column ``k`` of the batch of eigenvalue estimates ``lam``.
-        """
+    def _at(self, mu, h):
+        """``T_h(mu)`` for ``mu`` of shape (2, m) and a harmonic per side ``h`` (2,)."""
         n, P = self.n, self.P
-        mu = lam[None, :] + (1j * self.omega) * np.arange(-N, N + 1)[:, None]  # (K, b)
-        pw = np.empty(mu.shape + (P,), dtype=complex)
-        dpw = np.empty_like(pw)
-        pw[..., 0] = 1.0
-        dpw[..., 0] = 0.0
-        for p in range(1, P):
-            pw[..., p] = pw[..., p - 1] * mu
-            dpw[..., p] = p * pw[..., p - 1]
-        X = self.coef.reshape(P, 3 * n * n)
-        shape = mu.shape + (3, n, n)
-        return (pw @ X).reshape(shape), (dpw @ X).reshape(shape)
+        pw = mu[..., None] ** np.arange(P)  # (2, m, P)
+        X = self.coef[:, np.asarray(h) + 1].reshape(P, 2, n * n).transpose(1, 0, 2)  # (2, P, n n)
+        return np.matmul(pw, X).reshape(mu.shape + (n, n))
 
     def eliminate(self, lam: np.ndarray, N: int):
         """Chains at ``lam`` (shape (b,)): ``S`` (b, n, n) and the data of the extensions.
@@ -167,22 +155,28 @@ class Chain:
         ``+-j``), ``L_j = T_{+-1}(mu_{+-(j-1)})`` (row ``+-j``, column
         ``+-(j-1)``), ``U_j = T_{-+1}(mu_{+-j})`` (row ``+-(j-1)``, column ``+-j``).
         """
-        T, dT = self.table(lam, N)
-        up = np.arange(N + 1, 2 * N + 1)  # k = 1..N
-        dn = np.arange(N - 1, -1, -1)  # k = -1..-N
-        inner_up, inner_dn = up - 1, dn + 1
-
-        def sides(A, rows_up, rows_dn, h_up, h_dn):
-            return np.stack([A[rows_up, :, h_up], A[rows_dn, :, h_dn]], axis=1)  # (J, 2, b, n, n)
-
-        D = sides(T, up, dn, 1, 1)
-        L = sides(T, inner_up, inner_dn, 2, 0)
-        U = sides(T, up, dn, 0, 2)
+        n, P = self.n, self.P
+        j = np.arange(0, N + 1)[:, None] * np.array([1, -1])[None, :]  # (N+1, 2): harmonic j, -j
+        mu = lam[None, None, :] + (1j * self.omega) * j[:, :, None]  # (N+1, 2, b)
+        pw = np.empty(mu.shape + (P,), dtype=complex)
+        dpw = np.empty_like(pw)
+        pw[..., 0] = 1.0
+        dpw[..., 0] = 0.0
+        for p in range(1, P):
+            pw[..., p] = pw[..., p - 1] * mu
+            dpw[..., p] = p * pw[..., p - 1]
+        X0 = self.coef[:, 1].reshape(P, n * n)
+        Xl = self.coef[:, [2, 0]].reshape(P, 2, n * n).transpose(1, 0, 2)[None]  # h = +1 / -1 per side
+        Xu = self.coef[:, [0, 2]].reshape(P, 2, n * n).transpose(1, 0, 2)[None]  # h = -1 / +1
+        shape = (N, 2, lam.size, n, n)
+        D = (pw[1:] @ X0).reshape(shape)
+        L = np.matmul(pw[:-1], Xl).reshape(shape)
+        U = np.matmul(pw[1:], Xu).reshape(shape)
         out = {
-            "dD": sides(dT, up, dn, 1, 1),
-            "dL": sides(dT, inner_up, inner_dn, 2, 0),
-            "dU": sides(dT, up, dn, 0, 2),
-            "d00": dT[N, :, 1],
+            "dD": (dpw[1:] @ X0).reshape(shape),
+            "dL": np.matmul(dpw[:-1], Xl).reshape(shape),
+            "dU": np.matmul(dpw[1:], Xu).reshape(shape),
+            "d00": (dpw[0, 0] @ X0).reshape(lam.size, n, n),
         }
         X = np.empty_like(D)
         G = np.empty_like(D)
@@ -193,7 +187,7 @@ class Chain:
             X[i] = Einv @ L[i]
             G[i] = U[i] @ Einv
             below = G[i] @ L[i]
-        S = T[N, :, 1]
+        S = (pw[0, 0] @ X0).reshape(lam.size, n, n)
         if N:
             S = S - below[0] - below[1]
         out["X"], out["G"] = X, G
