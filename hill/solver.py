@@ -12,7 +12,7 @@ from .hill_matrix import hill_spectrum
 from .result import ConvergenceWarning, FloquetResult, canonical_exponents, exponent_distance
 from .selection import central_classes, select_exponents
 from .selection import DUPLICATE_EXPONENT_TOL as DUPLICATE_TOL
-from .structured import Chain, mean_start, null_vector, solve_structured
+from .structured import Chain, fit_harmonics, mean_start, null_vector, solve_structured
 from .system import PeriodicSystem
 
 __all__ = ["analyze", "DEFAULT_MAX_SIZE"]
@@ -132,12 +132,13 @@ def _structured_eigenpairs(system, N, start, chain):
     Liouville's formula gives (sum of exponents = mean trace, mod i omega).  At most ``REPAIR_ROUNDS`` such
     rounds; what still fails the class check goes to the dense path.
     """
-    lam0, v0 = start
+    lam0, Q0 = start
     s = system.state_dim
     omega = system.omega
     nq = chain.n
     solve, partner = _conjugate_plan(lam0, omega) if system.is_real else (np.arange(lam0.size), np.zeros(0, int))
-    starts_l, starts_v = lam0[solve].astype(complex), v0[solve].astype(complex)
+    starts_l = lam0[solve].astype(complex)
+    starts_v = fit_harmonics(Q0[:, :, solve].astype(complex), N)
     sol = solve_structured(chain, N, starts_l, starts_v)
     for round_ in range(REPAIR_ROUNDS + 1):
         if not sol.converged.all():
@@ -154,8 +155,8 @@ def _structured_eigenpairs(system, N, start, chain):
             return None
         idx = np.array(sorted(new))
         for j in idx:
-            starts_l[j], starts_v[j] = new[j]
-        sol = _splice(sol, idx, solve_structured(chain, N, starts_l[idx], starts_v[idx]))
+            starts_l[j], starts_v[:, :, j] = new[j]
+        sol = _splice(sol, idx, solve_structured(chain, N, starts_l[idx], starts_v[:, :, idx]))
     K = 2 * N + 1
     # gap to the nearest other eigenvalue: the other classes' copies and this
     # class's own copies (i m omega away) stand for the truncated spectrum
@@ -248,7 +249,13 @@ def _repair_starts(chain, N, raw, V, centroid, n_solved, partner, starts, omega)
         if abs(m) > N:
             return None
         # the copy (lam + i m omega, Y_{k+m}) is centred m harmonics lower
-        new[int(j)] = (raw[j] + 1j * m * omega, V[N + m, : chain.n, j])
+        Y = np.zeros((2 * N + 1, chain.n), dtype=complex)
+        Yj = V[:, : chain.n, j]
+        if m >= 0:
+            Y[: 2 * N + 1 - m] = Yj[m:]
+        else:
+            Y[-m:] = Yj[: 2 * N + 1 + m]
+        new[int(j)] = (raw[j] + 1j * m * omega, Y)
     return new or None
 
 
@@ -337,7 +344,7 @@ def _finish(system, N, raw, V, W, energy, centroid, gap, rule, solver, dlam=None
         "solver": solver,
         # start of a neighbouring solve: unfolded corrected exponents and
         # the central harmonic of their eigenvectors
-        "start": (corrected[order], np.ascontiguousarray(V[N, :nq, :][:, order].T)),
+        "start": (corrected[order], np.ascontiguousarray(V[:, :nq, :][:, :, order])),
     }
 
 
@@ -638,14 +645,14 @@ def analyze(
 
 
 def _start_of(result: FloquetResult, system: PeriodicSystem):
-    """Start exponents and central vectors of a previous Hill result."""
+    """Start exponents and eigenvectors of a previous Hill result."""
     start = result.info.get("start") if result.method == "hill" else None
     nq = system.n if system.order == 2 else system.state_dim
     if start is None:
         raise ValueError("guess must be a FloquetResult of hill.analyze (it carries no start data)")
-    lam, v = start
-    if lam.shape != (system.state_dim,) or v.shape != (system.state_dim, nq):
+    lam, Q = start
+    if lam.shape != (system.state_dim,) or Q.shape[1:] != (nq, system.state_dim):
         raise ValueError(
             f"guess is the result of a system with {lam.size} exponents; this system has {system.state_dim}"
         )
-    return lam, v
+    return lam, Q

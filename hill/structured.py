@@ -1,4 +1,4 @@
-"""Structured Hill solver: the wanted exponents by Newton on the matrix continued fraction.
+"""Structured Hill solver: the wanted eigenpairs by Newton on the block-tridiagonal Hill problem.
 
 Writing the Floquet solution as ``q(t) = exp(lam t) sum_k q_k exp(i k omega t)``,
 ``k = -N..N``, turns the system into the block-banded *polynomial* eigenproblem
@@ -8,29 +8,35 @@ Writing the Floquet solution as ``q(t) = exp(lam t) sum_k q_k exp(i k omega t)``
 
 with ``X = (K, C, M)`` for ``M q'' + C q' + K q = 0`` (``n`` rows a harmonic,
 half the first-order state) and ``X = (A, -I)`` for ``x' = A x``.  It has
-exactly the eigenvalues of the truncated first-order Hill pencil (the
-velocity harmonics are ``(lam + i k omega) q_k`` in every truncated block).
+exactly the eigenvalues of the truncated first-order Hill pencil: the
+velocity harmonics are ``(lam + i k omega) q_k`` in every truncated block.
 
-Harmonics are grouped ``{0}, {1..H}, {H+1..2H}, ...`` on each side (``H`` the
-bandwidth), which makes ``T`` block-tridiagonal.  The two chains of groups
-are eliminated from the edges inward (the *matrix continued fraction*),
+For coefficients with one harmonic ``T`` is block-tridiagonal, and its two
+chains ``k > 0`` and ``k < 0`` meet only at ``k = 0``.  They are eliminated
+from the edges inward (the *matrix continued fraction*),
 
-    E_J = T_JJ,  E_j = T_jj - T_{j,j+1} E_{j+1}^-1 T_{j+1,j},
+    E_N = T_NN,  E_j = T_jj - T_{j,j+1} E_{j+1}^-1 T_{j+1,j},
     S(lam) = T_00 - sum_{sides} T_{0,1} E_1^-1 T_{1,0},
 
-leaving the ``n x n`` nonlinear eigenproblem ``S(lam) v = 0`` of the central
-harmonic.  Its derivative applied to a vector, ``S'(lam) v``, is the
-two-sided extension of ``T'(lam)`` (``S' = Wx^H T' Vx`` with ``Vx``, ``Wx``
-the chain extensions), which costs only matrix-vector products.  Each wanted
-exponent is refined from its own start by nonlinear inverse iteration (Newton
-on ``S(lam) v = 0, v^H v = 1``), all of them batched: ``O(N n^3)`` work per
-step instead of the ``O((N n)^3)`` of a dense eigen-decomposition.
+which is a block LU factorisation of ``T(lam)`` in ``O(N n^3)`` work: it
+solves ``T(lam) x = b`` and ``T(lam)^H z = c`` for any right-hand side.
+Each wanted eigenpair is refined from its own start ``(lam, Y)`` by nonlinear
+inverse iteration on the whole truncated vector,
 
-The result is verified, never assumed: the exponents are accepted only when
-every iteration converged and the ``s`` eigenpairs are distinct classes
-(no two are copies of one another) whose eigenvector centroids all lie in one
-unit window around harmonic zero, the centroid-window rule of
-:mod:`hill.selection`.  Otherwise the caller falls back to the dense path.
+    x = T(lam)^-1 T'(lam) Y,   lam <- lam - 1 / (Y^H x),   Y <- x / |x|,
+
+which is Newton's method on ``T(lam) Y = 0, Y^H Y = 1``: quadratic, with a
+basin set by the distance to the other eigenvalues of the truncation.  (On
+the central block alone, ``S(lam) v = 0``, the same iteration is slowed by
+the poles of ``S``, the eigenvalues of the chains, which sit next to the
+roots at every combination resonance.)  All exponents are iterated as one
+batch.
+
+The result is verified, never assumed: :mod:`hill.solver` accepts the
+eigenpairs only when every iteration converged and the ``s`` eigenpairs are
+distinct classes whose eigenvector centroids lie in one unit window around
+harmonic zero (:func:`hill.selection.central_classes`), and otherwise falls
+back to the dense eigen-decomposition.
 """
 
 from __future__ import annotations
@@ -41,17 +47,17 @@ import numpy as np
 
 from .system import PeriodicSystem
 
-__all__ = ["Chain", "StructuredSolution", "mean_start", "null_vector", "solve_structured"]
+__all__ = ["Chain", "StructuredSolution", "fit_harmonics", "mean_start", "null_vector", "solve_structured"]
 
-#: Newton iterations allowed per exponent before the structured solve gives
-#: up (and the caller falls back to the dense path).  From a start 1% away
-#: the iteration converges quadratically in 3-4 steps; 12 leaves room for
-#: cold starts from the mean system at a few per cent modulation.
+#: Newton steps allowed before the structured solve gives up on an exponent
+#: (the caller then falls back to the dense path).  From a neighbouring
+#: point or level the iteration converges in 2-3 steps, from the mean system
+#: at a few per cent modulation in 4-6.
 MAX_ITERATIONS = 12
 
 #: An exponent has converged when its Newton step is below this many machine
-#: epsilons times the pencil scale ``|lam| + N omega`` (the rounding level of
-#: the eigenvalue itself; one more step at that level changes nothing).
+#: epsilons times the pencil scale ``|lam| + N omega + 1`` (the rounding level
+#: of the eigenvalue itself).
 STEP_EPS_FACTOR = 64.0
 
 #: A step at most this fraction of the one before is in the fast regime,
@@ -62,23 +68,22 @@ QUADRATIC_RATIO = 1e-2
 
 
 class Chain:
-    """The block-tridiagonal polynomial Hill problem of a one-harmonic system.
+    """Block LU factorisation of the block-tridiagonal polynomial Hill problem.
 
     Parameters
     ----------
     system : PeriodicSystem
         A system whose coefficients carry at most one harmonic
-        (``bandwidth <= 1``): then harmonic ``k`` couples only to ``k - 1``,
-        ``k`` and ``k + 1`` and the two chains ``k > 0`` and ``k < 0`` meet
-        only at ``k = 0``.  (With more harmonics the chains couple across
-        zero, ``1`` to ``-1`` for a bandwidth of 2, and the central block
+        (``bandwidth <= 1``).  With more harmonics the chains couple across
+        zero (``1`` to ``-1`` for a bandwidth of 2) and the central block
         would have to hold ``bandwidth`` harmonics; such systems take the
-        dense path.)
+        dense path.
 
     Notes
     -----
-    Levels ``j = 1..N`` of both sides are evaluated at once for a batch of
-    eigenvalue estimates; only the elimination itself runs level by level.
+    Vectors are kept as a centre ``(b, n)`` (harmonic 0) and sides
+    ``(N, 2, b, n)``: level ``j - 1``, side 0 harmonic ``j``, side 1
+    harmonic ``-j``; ``b`` runs over the batch of exponents.
     """
 
     def __init__(self, system: PeriodicSystem):
@@ -95,68 +100,35 @@ class Chain:
             I[1] = -np.eye(A.shape[1])
             coef = [A, I]
             self.n = A.shape[1]
-        # X^(p)_h as (P, 3, n, n), index h + 1
+        #: X^(p)_h as (P, 3, n, n), index h + 1
         self.coef = np.stack(coef)
         self.P = len(coef)
 
-    def truncation_correction(self, lam, Q, Z, denom, N: int) -> np.ndarray:
-        """First-order truncation corrections of eigenpairs of the truncation ``N``.
+    # ------------------------------------------------------------ blocks
+    def _at(self, mu, h):
+        """``T_h(mu)`` for ``mu`` of shape (2, m) and one harmonic per side ``h`` (2,)."""
+        n, P = self.n, self.P
+        pw = mu[..., None] ** np.arange(P)  # (2, m, P)
+        X = self.coef[:, np.asarray(h) + 1].reshape(P, 2, n * n).transpose(1, 0, 2)
+        return np.matmul(pw, X).reshape(mu.shape + (n, n))
 
-        The same quantity as :func:`hill.correction.truncation_corrections`
-        (the outer harmonics ``+-(N+1)`` eliminated to first order), in the
-        ``n x n`` polynomial form: with ``O = +-(N+1)`` and ``e = +-N``,
-        ``q_O = -T_00(mu_O)^-1 T_{O-e}(mu_e) q_e`` and
-        ``dlam = -+sum_sides z_e^H T_{e-O}(mu_O) q_O / denom`` (minus for
-        second order, whose pencil rows are ``-T``).  (The velocity
-        harmonics of the first-order form are ``mu q`` exactly, so both forms
-        give the same numbers; ``denom`` is the first-order ``w^H B v``.)
+    def factor(self, lam: np.ndarray, N: int) -> dict:
+        """Block LU factors of ``T(lam)`` for a batch ``lam`` (b,), with ``T'(lam)``'s blocks.
 
-        Parameters
-        ----------
-        lam : ndarray, shape (m,)
-        Q, Z : ndarray, shape (2N+1, n, m)
-            Right and left polynomial-form eigenvectors.
-        denom : ndarray, shape (m,)
-        N : int
+        Level ``j`` of side ``+`` holds harmonic ``j``, of side ``-``
+        harmonic ``-j``: ``D_j = T_0(mu_{+-j})``, ``L_j = T_{+-1}(mu_{+-(j-1)})``
+        (row ``+-j``, column ``+-(j-1)``), ``U_j = T_{-+1}(mu_{+-j})``.
 
         Returns
         -------
-        ndarray, shape (m,)
-        """
-        side = np.array([1, -1])
-        mu_O = lam[None, :] + (1j * self.omega * (N + 1)) * side[:, None]  # (2, m)
-        mu_e = lam[None, :] + (1j * self.omega * N) * side[:, None]
-        # row O, column e: harmonic +-1; row e, column O: harmonic -+1
-        T_out = self._at(mu_e, side)  # (2, m, n, n)
-        T_oo = self._at(mu_O, np.zeros(2, dtype=int))
-        T_in = self._at(mu_O, -side)
-        q_e = np.stack([Q[-1], Q[0]]).transpose(0, 2, 1)  # (2, m, n)
-        z_e = np.stack([Z[-1], Z[0]]).transpose(0, 2, 1)
-        g = np.matmul(T_out, q_e[..., None])
-        q_O = -np.linalg.solve(T_oo, g)
-        num = np.matmul(z_e.conj()[..., None, :], np.matmul(T_in, q_O))[..., 0, 0]
-        # the first-order pencil's rows are -T (velocity rows, order 2) or T
-        # (order 1), and denom is that pencil's w^H B v
-        sign = -1.0 if self.system.order == 2 else 1.0
-        return sign * num.sum(axis=0) / denom
-
-    def _at(self, mu, h):
-        """``T_h(mu)`` for ``mu`` of shape (2, m) and a harmonic per side ``h`` (2,)."""
-        n, P = self.n, self.P
-        pw = mu[..., None] ** np.arange(P)  # (2, m, P)
-        X = self.coef[:, np.asarray(h) + 1].reshape(P, 2, n * n).transpose(1, 0, 2)  # (2, P, n n)
-        return np.matmul(pw, X).reshape(mu.shape + (n, n))
-
-    def eliminate(self, lam: np.ndarray, N: int):
-        """Chains at ``lam`` (shape (b,)): ``S`` (b, n, n) and the data of the extensions.
-
-        Level ``j`` (index ``j - 1``) of side ``+`` holds harmonic ``j``, of
-        side ``-`` harmonic ``-j``; ``D_j = T_0(mu_{+-j})`` (row and column
-        ``+-j``), ``L_j = T_{+-1}(mu_{+-(j-1)})`` (row ``+-j``, column
-        ``+-(j-1)``), ``U_j = T_{-+1}(mu_{+-j})`` (row ``+-(j-1)``, column ``+-j``).
+        dict
+            ``S`` (b, n, n), per level ``Einv``, ``X = Einv L``,
+            ``G = U Einv`` (N, 2, b, n, n), and the derivative blocks
+            ``dD``, ``dL``, ``dU``, ``d00``.
         """
         n, P = self.n, self.P
-        j = np.arange(0, N + 1)[:, None] * np.array([1, -1])[None, :]  # (N+1, 2): harmonic j, -j
+        b = lam.size
+        j = np.arange(0, N + 1)[:, None] * np.array([1, -1])[None, :]  # (N+1, 2)
         mu = lam[None, None, :] + (1j * self.omega) * j[:, :, None]  # (N+1, 2, b)
         pw = np.empty(mu.shape + (P,), dtype=complex)
         dpw = np.empty_like(pw)
@@ -168,75 +140,159 @@ class Chain:
         X0 = self.coef[:, 1].reshape(P, n * n)
         Xl = self.coef[:, [2, 0]].reshape(P, 2, n * n).transpose(1, 0, 2)[None]  # h = +1 / -1 per side
         Xu = self.coef[:, [0, 2]].reshape(P, 2, n * n).transpose(1, 0, 2)[None]  # h = -1 / +1
-        shape = (N, 2, lam.size, n, n)
-        D = (pw[1:] @ X0).reshape(shape)
-        L = np.matmul(pw[:-1], Xl).reshape(shape)
-        U = np.matmul(pw[1:], Xu).reshape(shape)
-        out = {
-            "dD": (dpw[1:] @ X0).reshape(shape),
-            "dL": np.matmul(dpw[:-1], Xl).reshape(shape),
-            "dU": np.matmul(dpw[1:], Xu).reshape(shape),
-            "d00": (dpw[0, 0] @ X0).reshape(lam.size, n, n),
-        }
+        both = np.stack([pw, dpw])  # values and derivatives in one product each
+        shape = (2, N, 2, b, n, n)
+        DD = (both[:, 1:] @ X0).reshape(shape)
+        LL = np.matmul(both[:, :-1], Xl[None]).reshape(shape)
+        UU = np.matmul(both[:, 1:], Xu[None]).reshape(shape)
+        c00 = (both[:, 0, 0] @ X0).reshape(2, b, n, n)
+        D, L, U = DD[0], LL[0], UU[0]
+        f = {"dD": DD[1], "dL": LL[1], "dU": UU[1], "d00": c00[1]}
+        Einv = np.empty_like(D)
         X = np.empty_like(D)
         G = np.empty_like(D)
         below = None
         for i in range(N - 1, -1, -1):
             E = D[i] if below is None else D[i] - below
-            Einv = np.linalg.inv(E)
-            X[i] = Einv @ L[i]
-            G[i] = U[i] @ Einv
+            Einv[i] = np.linalg.inv(E)
+            X[i] = Einv[i] @ L[i]
+            G[i] = U[i] @ Einv[i]
             below = G[i] @ L[i]
-        S = (pw[0, 0] @ X0).reshape(lam.size, n, n)
+        S = c00[0]
         if N:
             S = S - below[0] - below[1]
-        out["X"], out["G"] = X, G
-        return S, out
+        f.update(S=S, Einv=Einv, X=X, G=G, N=N)
+        return f
 
-    def extend_right(self, chain, v):
-        """Right extension ``y_j = -X_j y_{j-1}``: (J, 2, b, n)."""
-        X = chain["X"]
-        ys = []
-        y = np.broadcast_to(v[None], (2,) + v.shape)
-        for i in range(X.shape[0]):
-            y = -np.matmul(X[i], y[..., None])[..., 0]
-            ys.append(y)
-        return np.stack(ys) if ys else np.zeros((0, 2) + v.shape, dtype=complex)
+    # ------------------------------------------------------------ vectors
+    @staticmethod
+    def _mv(A, x):
+        return np.matmul(A, x[..., None])[..., 0]
 
-    def extend_left(self, chain, z):
-        """Left extension ``z_j^H = -z_{j-1}^H U_j E_j^-1``: (J, 2, b, n)."""
-        G = chain["G"]
-        zs = []
-        w = np.broadcast_to(z.conj()[None], (2,) + z.shape)
-        for i in range(G.shape[0]):
-            w = -np.matmul(w[..., None, :], G[i])[..., 0, :]
-            zs.append(w.conj())
-        return np.stack(zs) if zs else np.zeros((0, 2) + z.shape, dtype=complex)
-
-    def derivative_times(self, chain, v, ys):
-        """``S'(lam) v``: ``u = T'(lam) y`` reduced through the chains."""
-        u0 = np.matmul(chain["d00"], v[..., None])[..., 0]
-        J = ys.shape[0]
-        if J == 0:
-            return u0
-        v2 = np.broadcast_to(v[None, None], (1, 2) + v.shape)
-        y_in = np.concatenate([v2, ys[:-1]], axis=0)
-        mv = lambda A, x: np.matmul(A, x[..., None])[..., 0]
-        u = mv(chain["dD"], ys) + mv(chain["dL"], y_in)
-        up = mv(chain["dU"], ys)  # into the row of the inner neighbour
+    def apply_derivative(self, f, y0, ys):
+        """``T'(lam) y`` for the vector (centre ``y0``, sides ``ys``)."""
+        mv = self._mv
+        u0 = mv(f["d00"], y0)
+        if f["N"] == 0:
+            return u0, ys
+        y_in = np.concatenate([np.broadcast_to(y0[None, None], (1, 2) + y0.shape), ys[:-1]], axis=0)
+        u = mv(f["dD"], ys) + mv(f["dL"], y_in)
+        up = mv(f["dU"], ys)  # into the row of the inner neighbour
         u0 = u0 + up[0, 0] + up[0, 1]
         u[:-1] += up[1:]
-        G = chain["G"]
-        r = u[J - 1]
-        for i in range(J - 2, -1, -1):
-            r = u[i] - mv(G[i + 1], r)
-        red = mv(G[0], r)
-        return u0 - red[0] - red[1]
+        return u0, u
+
+    def solve(self, f, b0, bs):
+        """``x = T(lam)^-1 b`` from the factors (``S`` solved by LU)."""
+        mv = self._mv
+        N = f["N"]
+        if N == 0:
+            return _safe_solve(f["S"], b0), bs
+        r = np.empty_like(bs)
+        r[N - 1] = bs[N - 1]
+        for i in range(N - 2, -1, -1):
+            r[i] = bs[i] - mv(f["G"][i + 1], r[i + 1])
+        red = mv(f["G"][0], r[0])
+        x0 = _safe_solve(f["S"], b0 - red[0] - red[1])
+        xs = np.empty_like(bs)
+        prev = np.broadcast_to(x0[None], (2,) + x0.shape)
+        for i in range(N):
+            xs[i] = mv(f["Einv"][i], r[i]) - mv(f["X"][i], prev)
+            prev = xs[i]
+        return x0, xs
+
+    def solve_adjoint(self, f, c0, cs):
+        """``z = T(lam)^-H c`` from the same factors."""
+        mv = self._mv
+        H = lambda A: np.conj(np.swapaxes(A, -1, -2))
+        N = f["N"]
+        SH = H(f["S"])
+        if N == 0:
+            return _safe_solve(SH, c0), cs
+        t = np.empty_like(cs)
+        t[N - 1] = cs[N - 1]
+        for i in range(N - 2, -1, -1):
+            t[i] = cs[i] - mv(H(f["X"][i + 1]), t[i + 1])
+        red = mv(H(f["X"][0]), t[0])
+        z0 = _safe_solve(SH, c0 - red[0] - red[1])
+        zs = np.empty_like(cs)
+        prev = np.broadcast_to(z0[None], (2,) + z0.shape)
+        for i in range(N):
+            zs[i] = mv(H(f["Einv"][i]), t[i]) - mv(H(f["G"][i]), prev)
+            prev = zs[i]
+        return z0, zs
+
+    # ------------------------------------------------------------ correction
+    def truncation_correction(self, lam, Q, Z, denom, N: int) -> np.ndarray:
+        """First-order truncation corrections of eigenpairs of the truncation ``N``.
+
+        The same quantity as :func:`hill.correction.truncation_corrections`
+        (the outer harmonics ``+-(N+1)`` eliminated to first order), in the
+        ``n x n`` polynomial form: with ``O = +-(N+1)`` and ``e = +-N``,
+        ``q_O = -T_0(mu_O)^-1 T_{O-e}(mu_e) q_e`` and
+        ``dlam = -+sum_sides z_e^H T_{e-O}(mu_O) q_O / denom`` (minus for
+        second order, whose first-order pencil rows are ``-T``).  The
+        velocity harmonics of the first-order form are ``mu q`` exactly, so
+        both forms give the same numbers.
+
+        Parameters
+        ----------
+        lam : ndarray, shape (m,)
+        Q, Z : ndarray, shape (2N+1, n, m)
+            Right and left polynomial-form eigenvectors.
+        denom : ndarray, shape (m,)
+            The first-order ``w^H B v``.
+        N : int
+
+        Returns
+        -------
+        ndarray, shape (m,)
+        """
+        side = np.array([1, -1])
+        mu_O = lam[None, :] + (1j * self.omega * (N + 1)) * side[:, None]  # (2, m)
+        mu_e = lam[None, :] + (1j * self.omega * N) * side[:, None]
+        T_out = self._at(mu_e, side)  # row O, column e
+        T_oo = self._at(mu_O, np.zeros(2, dtype=int))
+        T_in = self._at(mu_O, -side)  # row e, column O
+        q_e = np.stack([Q[-1], Q[0]]).transpose(0, 2, 1)  # (2, m, n)
+        z_e = np.stack([Z[-1], Z[0]]).transpose(0, 2, 1)
+        q_O = -np.linalg.solve(T_oo, np.matmul(T_out, q_e[..., None]))
+        num = np.matmul(z_e.conj()[..., None, :], np.matmul(T_in, q_O))[..., 0, 0]
+        sign = -1.0 if self.system.order == 2 else 1.0
+        return sign * num.sum(axis=0) / denom
+
+
+def _split(Q, N):
+    """(2N+1, n, b) harmonic-ordered blocks to a centre (b, n) and sides (N, 2, b, n)."""
+    y0 = Q[N].T
+    ys = np.stack([Q[N + 1 :], Q[N - 1 :: -1]], axis=1).transpose(0, 1, 3, 2) if N else np.zeros((0, 2) + y0.shape, complex)
+    return np.ascontiguousarray(y0), np.ascontiguousarray(ys)
+
+
+def _join(y0, ys, N):
+    """Inverse of :func:`_split`."""
+    out = np.empty((2 * N + 1,) + y0.shape[::-1], dtype=complex)
+    out[N] = y0.T
+    if N:
+        out[N + 1 :] = np.transpose(ys[:, 0], (0, 2, 1))
+        out[N - 1 :: -1] = np.transpose(ys[:, 1], (0, 2, 1))
+    return out
+
+
+def fit_harmonics(Q: np.ndarray, N: int) -> np.ndarray:
+    """Harmonic blocks ``(2N0+1, n, m)`` padded with zeros, or cut, to ``(2N+1, n, m)``."""
+    N0 = (Q.shape[0] - 1) // 2
+    if N0 == N:
+        return Q
+    out = np.zeros((2 * N + 1,) + Q.shape[1:], dtype=complex)
+    k = min(N0, N)
+    out[N - k : N + k + 1] = Q[N0 - k : N0 + k + 1]
+    return out
 
 
 @dataclass(frozen=True)
 class StructuredSolution:
-    """Converged eigenpairs of the truncated problem from :func:`solve_structured`.
+    """Eigenpairs of the truncated problem from :func:`solve_structured`.
 
     Attributes
     ----------
@@ -249,8 +305,8 @@ class StructuredSolution:
         Right and left eigenvectors of the polynomial form.
     converged : ndarray of bool, shape (m,)
     remainder : ndarray, shape (m,)
-        Estimated error left by the last Newton step (a bound on the next
-        step, from the quadratic convergence measured on the last two).
+        Bound on the Newton step not taken (zero if the last one was at the
+        rounding level).
     iterations : int
         Newton steps taken (the largest over the exponents).
     """
@@ -274,8 +330,8 @@ def _safe_solve(A, b):
             try:
                 out[i] = np.linalg.solve(A[i], b[i])
             except np.linalg.LinAlgError:
-                # exactly singular: b's component along the null space is
-                # what inverse iteration wants; perturb by rounding
+                # exactly singular (an exact eigenvalue): shift by rounding,
+                # which is what inverse iteration wants
                 Ai = A[i] + np.eye(A.shape[1]) * (np.finfo(float).eps * max(1.0, np.abs(A[i]).max()))
                 out[i] = np.linalg.solve(Ai, b[i])
         return out
@@ -287,12 +343,12 @@ def mean_start(system: PeriodicSystem):
     Returns
     -------
     lam : ndarray, shape (s,)
-    v : ndarray, shape (s, n)
+    Q : ndarray, shape (1, n, s)
         Displacement (second order) or state (first order) part of each
-        eigenvector, unit norm.
+        eigenvector, as the single harmonic 0.
     """
+    H = system.bandwidth
     if system.order == 2:
-        H = system.bandwidth
         n = system.n
         M0, C0, K0 = (system.fourier(x, H)[H] for x in ("M", "C", "K"))
         A = np.zeros((2 * n, 2 * n), dtype=complex)
@@ -300,17 +356,14 @@ def mean_start(system: PeriodicSystem):
         A[n:, :n] = -np.linalg.solve(M0, K0)
         A[n:, n:] = -np.linalg.solve(M0, C0)
         lam, Z = np.linalg.eig(A)
-        v = Z[:n].T
+        v = Z[:n]
     else:
-        H = system.bandwidth
-        lam, Z = np.linalg.eig(system.fourier("A", H)[H])
-        v = Z.T
-    v = v / np.linalg.norm(v, axis=1, keepdims=True)
-    return lam, v
+        lam, v = np.linalg.eig(system.fourier("A", H)[H])
+    return lam, (v / np.linalg.norm(v, axis=0, keepdims=True))[None]
 
 
-def solve_structured(chain: Chain, N: int, lam0, v0) -> StructuredSolution:
-    """Refine eigenpairs of the truncation ``N`` from starts ``(lam0, v0)``.
+def solve_structured(chain: Chain, N: int, lam0, Q0) -> StructuredSolution:
+    """Refine eigenpairs of the truncation ``N`` from starts ``(lam0, Q0)``.
 
     Parameters
     ----------
@@ -319,134 +372,136 @@ def solve_structured(chain: Chain, N: int, lam0, v0) -> StructuredSolution:
         Truncation.
     lam0 : array_like of complex, shape (m,)
         Start eigenvalues (unfolded: near the central copy).
-    v0 : array_like, shape (m, n)
-        Start central-harmonic vectors.
+    Q0 : array_like, shape (2N0+1, n, m)
+        Start eigenvectors of any truncation ``N0`` (padded or cut to ``N``).
 
     Returns
     -------
     StructuredSolution
     """
     with np.errstate(all="ignore"):  # a diverging start ends as not converged, silently
-        return _solve_structured(chain, N, lam0, v0)
+        return _solve_structured(chain, N, np.array(lam0, dtype=complex), fit_harmonics(np.asarray(Q0, complex), N))
 
 
-def _solve_structured(chain: Chain, N: int, lam0, v0) -> StructuredSolution:
+def _solve_structured(chain: Chain, N: int, lam, Q) -> StructuredSolution:
     omega = chain.omega
-    lam = np.array(lam0, dtype=complex)
-    v = np.array(v0, dtype=complex)
-    v = v / np.linalg.norm(v, axis=1, keepdims=True)
     m = lam.size
+    y0, ys = _split(Q, N)
+    nrm = np.sqrt(np.sum(np.abs(y0) ** 2, axis=-1) + np.sum(np.abs(ys) ** 2, axis=(0, 1, 3)))
+    y0, ys = y0 / nrm[:, None], ys / nrm[None, None, :, None]
     done = np.zeros(m, dtype=bool)
     last = np.full(m, np.inf)
     remainder = np.zeros(m)
     eps = np.finfo(float).eps
+    facs = [None] * m  # factors of the last step, per exponent (index into a batch)
     it = 0
     active = np.arange(m)
-    n = chain.n
-    S_fin = np.zeros((m, n, n), dtype=complex)
-    X_fin = np.zeros((N, 2, m, n, n), dtype=complex)
-    G_fin = np.zeros_like(X_fin)
     while active.size and it < MAX_ITERATIONS:
         it += 1
-        la, va = lam[active], v[active]
-        S, ch = chain.eliminate(la, N)
-        ys = chain.extend_right(ch, va)
-        dv = chain.derivative_times(ch, va, ys)
-        x = _safe_solve(S, dv)
-        with np.errstate(all="ignore"):
-            denom = np.einsum("bi,bi->b", va.conj(), x)
-            step = -1.0 / denom
+        la, a0, a_s = lam[active], y0[active], ys[:, :, active]
+        f = chain.factor(la, N)
+        x0, xs = chain.solve(f, *chain.apply_derivative(f, a0, a_s))
+        dot = np.sum(a0.conj() * x0, axis=-1) + np.sum(a_s.conj() * xs, axis=(0, 1, 3))
+        step = -1.0 / dot
         ok = np.isfinite(step)
         step = np.where(ok, step, 0.0)
         lam[active] = la + step
-        nx = np.linalg.norm(x, axis=1, keepdims=True)
-        vn = np.where((nx > 0) & np.isfinite(nx), x / np.where(nx > 0, nx, 1.0), va)
-        v[active] = vn
-        scale = np.abs(la) + N * omega + 1.0
+        nx = np.sqrt(np.sum(np.abs(x0) ** 2, axis=-1) + np.sum(np.abs(xs) ** 2, axis=(0, 1, 3)))
+        good = ok & (nx > 0) & np.isfinite(nx)
+        scale_x = np.where(good, nx, 1.0)
+        y0[active] = np.where(good[:, None], x0 / scale_x[:, None], a0)
+        ys[:, :, active] = np.where(good[None, None, :, None], xs / scale_x[None, None, :, None], a_s)
         a = np.abs(step)
         prev = last[active]
-        # the next step, bounded by the last reduction ratio applied once more,
-        # e_k^2 / e_{k-1} (an over-estimate while convergence is quadratic)
-        with np.errstate(all="ignore"):
-            predicted = np.where(np.isfinite(prev) & (a <= QUADRATIC_RATIO * prev), a**2 / prev, np.inf)
-        floor = STEP_EPS_FACTOR * eps * scale
+        # the next step, bounded by the last reduction ratio applied once
+        # more, e_k^2 / e_{k-1} (an over-estimate while convergence is quadratic)
+        predicted = np.where(np.isfinite(prev) & (a <= QUADRATIC_RATIO * prev), a**2 / prev, np.inf)
+        floor = STEP_EPS_FACTOR * eps * (np.abs(la) + N * omega + 1.0)
         fin = (a <= floor) | (predicted <= floor) | ~ok
         remainder[active] = np.where(a <= floor, 0.0, np.minimum(predicted, a))
         last[active] = a
-        # the chains of the last step serve the extensions: lam moved by a
-        # rounding-level step since, which changes them at that level only
-        idx = active[fin]
-        S_fin[idx] = S[fin]
-        X_fin[:, :, idx] = ch["X"][:, :, fin]
-        G_fin[:, :, idx] = ch["G"][:, :, fin]
+        for pos in np.flatnonzero(fin):
+            facs[active[pos]] = (f, pos)
         done[active[fin & ok]] = True
         active = active[~fin]
-    if active.size:  # not converged: keep the last chains for a consistent shape
-        S_fin[active] = S[~fin]
-        X_fin[:, :, active] = ch["X"][:, :, ~fin]
-        G_fin[:, :, active] = ch["G"][:, :, ~fin]
-    ch = {"X": X_fin, "G": G_fin}
-    S = S_fin
-    ys = chain.extend_right(ch, v)
-    # left null vector of S: two steps of inverse iteration on S^H
-    z = np.conj(v)
-    for _ in range(2):
-        z = _safe_solve(np.conj(np.swapaxes(S, 1, 2)), z)
-        z = z / np.linalg.norm(z, axis=1, keepdims=True)
-    zs = chain.extend_left(ch, z)
-    Q, Z = _assemble(N, v, ys), _assemble(N, z, zs)
+    for pos, i in enumerate(active):  # not converged: the last factors, for shape only
+        facs[i] = (f, pos)
+    # left eigenvectors: two steps of inverse iteration on T^H with the
+    # factors of each exponent's last step (lam moved by a rounding-level
+    # step since, which changes them at that level only)
+    z0 = np.empty_like(y0)
+    zs = np.empty_like(ys)
+    for f, group in _groups(facs):
+        pos = np.array([p for _, p in group])
+        idx = np.array([i for i, _ in group])
+        sub = _take(f, pos)
+        c0, cs = y0[idx].conj(), ys[:, :, idx].conj()
+        for _ in range(2):
+            c0, cs = chain.solve_adjoint(sub, c0, cs)
+            nz = np.sqrt(np.sum(np.abs(c0) ** 2, axis=-1) + np.sum(np.abs(cs) ** 2, axis=(0, 1, 3)))
+            c0, cs = c0 / nz[:, None], cs / nz[None, None, :, None]
+        z0[idx], zs[:, :, idx] = c0, cs
+    Q, Z = _join(y0, ys, N), _join(z0, zs, N)
     V, W = _first_order_vectors(chain, N, lam, Q, Z)
     finite = np.all(np.isfinite(V.reshape(-1, m)), axis=0) & np.all(np.isfinite(W.reshape(-1, m)), axis=0)
     return StructuredSolution(lam, V, W, Q, Z, done & finite & np.isfinite(lam), remainder, it)
 
 
-def _assemble(N: int, center, ext):
-    """Harmonic-ordered blocks (2N+1, n, b) from the center (b, n) and extensions (J, 2, b, n)."""
-    out = np.empty((2 * N + 1,) + center.shape[::-1], dtype=complex)
-    out[N] = center.T
-    if N:
-        out[N + 1 :] = np.transpose(ext[:, 0], (0, 2, 1))
-        out[N - 1 :: -1] = np.transpose(ext[:, 1], (0, 2, 1))
+def _groups(facs):
+    """Exponents grouped by the factor batch they were finished with."""
+    groups = {}
+    for i, (f, pos) in enumerate(facs):
+        groups.setdefault(id(f), (f, []))[1].append((i, pos))
+    return groups.values()
+
+
+def _take(f, pos):
+    """The batch members ``pos`` of factors ``f``."""
+    out = {"N": f["N"]}
+    for key, val in f.items():
+        if key == "N":
+            continue
+        out[key] = val[pos] if key in ("S", "d00") else val[:, :, pos]
     return out
 
 
 def _first_order_vectors(chain: Chain, N: int, lam, Q, Z):
-    """First-order right and left eigenvectors of the dense pencil's convention."""
+    """First-order right and left eigenvectors in the dense pencil's convention."""
     system = chain.system
     if system.order == 1:
         return Q, Z
-    omega = system.omega
-    n = system.n
-    K = 2 * N + 1
     k = np.arange(-N, N + 1)
-    mu = lam[None, :] + 1j * omega * k[:, None]  # (K, b)
+    mu = lam[None, :] + 1j * system.omega * k[:, None]  # (K, b)
     V = np.concatenate([Q, Q * mu[:, None, :]], axis=1)
-    # left vector of the unfolded pencil: w_v = z, w_q,m = sum_k (C + mu_m M)_{k-m}^H z_k
-    H = system.bandwidth
-    Cf, Mf = system.fourier("C", H), system.fourier("M", H)
-    wq = np.zeros_like(Z)
-    for h in range(-H, H + 1):
-        # k - m = h  ->  m = k - h
-        lo, hi = max(-N, -N + h), min(N, N + h)  # range of k
+    # left vector of the unfolded pencil: w_v = z and
+    # w_q,m = sum_k (C + mu_m M)_{k-m}^H z_k = sum_h C_h^H z_{m+h} + conj(mu_m) sum_h M_h^H z_{m+h}
+    Cf, Mf = system.fourier("C", 1), system.fourier("M", 1)
+    cz = np.zeros_like(Z)
+    mz = np.zeros_like(Z)
+    for h in (-1, 0, 1):
+        lo, hi = max(-N, -N - h), min(N, N - h)  # m with m + h inside
         if lo > hi:
             continue
-        ks = np.arange(lo, hi + 1)
-        ms = ks - h
-        G = Cf[h + H][None, None] + mu[ms + N][:, :, None, None] * Mf[h + H][None, None]  # (len, b, n, n)
-        wq[ms + N] += np.einsum("lbji,ljb->lib", G.conj(), Z[ks + N])
+        sl, sh = slice(lo + N, hi + N + 1), slice(lo + h + N, hi + h + N + 1)
+        cz[sl] += Cf[h + 1].conj().T @ Z[sh]
+        mz[sl] += Mf[h + 1].conj().T @ Z[sh]
+    wq = cz + mu.conj()[:, None, :] * mz
     wv = Z
     if system.mass_is_constant:
         # the dense path folds M0^-1 into the velocity rows: w_v = M0^H z
-        wv = np.einsum("ji,kjb->kib", Mf[H].conj(), Z)
-    W = np.concatenate([wq, wv], axis=1)
-    return V, W
+        wv = Mf[1].conj().T @ Z
+    return V, np.concatenate([wq, wv], axis=1)
 
 
 def null_vector(chain: Chain, N: int, lam: complex) -> np.ndarray:
-    """Right null vector of ``S(lam)`` by two steps of inverse iteration (unit norm)."""
-    S, _ = chain.eliminate(np.array([lam]), N)
-    v = np.ones((1, chain.n), dtype=complex) / np.sqrt(chain.n)
-    for _ in range(2):
-        v = _safe_solve(S, v)
-        v = v / np.linalg.norm(v)
-    return v[0]
+    """Eigenvector ``(2N+1, n)`` of the truncation near ``lam``: two steps of inverse iteration on ``T(lam)``."""
+    f = chain.factor(np.array([lam], dtype=complex), N)
+    n = chain.n
+    y0 = np.ones((1, n), dtype=complex)
+    ys = np.ones((N, 2, 1, n), dtype=complex)
+    with np.errstate(all="ignore"):
+        for _ in range(2):
+            y0, ys = chain.solve(f, y0, ys)
+            nrm = np.sqrt(np.sum(np.abs(y0) ** 2) + np.sum(np.abs(ys) ** 2))
+            y0, ys = y0 / nrm, ys / nrm
+    return _join(y0, ys, N)[:, :, 0]
