@@ -1,15 +1,25 @@
-"""Benchmark: Hill's method against the DOP853 monodromy reference, in one run.
+"""Benchmark: the structured Hill core against the dense path and DOP853, in one run.
 
-Cases: the issue's 9-DOF random periodic system (natural frequencies 1..4,
-omega = 2, modulation depth 3% in M, C and K), Mathieu's equation, and the
-paper's driveline at its first torsion-bending zone.  Each method is run at
-the setting that gives an exponent error near 1e-8 or better; errors are
-measured against a tight Hill result (N = 16).  Prints a markdown table with
-median times, the ratio, and the errors.  Issue 2 targets: Hill at least 2x
-faster than DOP853 at equal accuracy on the 9-DOF system, and a single Hill
-evaluation under 20 ms.
+Every ratio is measured in this run against a baseline measured in this run:
+``floquet_ref.analyze`` (the DOP853 monodromy at its default rtol 1e-12) and
+the dense eigen-decomposition (``hill.analyze(..., solver="dense")``, the
+core before the structured solver).  Errors are the largest exponent error
+against a dense Hill result at N = 16.
 
-Run:  .venv/bin/python benchmarks/bench_core.py [--repeat 7]
+Cases (issue 10's targets, printed with a met / not met line each):
+
+* 9-DOF random systems (natural frequencies 1 to 4, omega = 2, 3% modulation)
+  with time-varying and with constant mass, tol 1e-8: cold, and warm-started
+  from a point 1% away in one parameter (the modulation depth; the
+  coefficient frequency is shown too);
+* the driveline (5 deg offset, c_d = 0.004) at the demo's five speeds, cold,
+  and warm along a speed sweep (steps of 1%);
+* the Mathieu 40 x 40 Ince-Strutt grid (q 0.5-5, a -2..10) as a sweep (each
+  point warm-started from its row neighbour), with the wrong verdicts
+  against scipy's ``mathieu_a`` / ``mathieu_b``, and the Koopman-Hill
+  projection (:mod:`hill.koopman`) at the same truncations.
+
+Run:  .venv/bin/python benchmarks/bench_core.py [--repeat 5] [--grid 40]
 """
 
 from __future__ import annotations
@@ -20,10 +30,14 @@ import time
 import warnings
 
 import numpy as np
+from scipy.special import mathieu_a, mathieu_b
 
 import floquet_ref
 import hill
+from hill import koopman
+from hill.demo import SPEEDS
 from hill.examples import mathieu, random_system
+from hill.sweep import limit_blas_threads
 
 
 def timed(fn, repeat):
@@ -35,35 +49,142 @@ def timed(fn, repeat):
     return statistics.median(times), out
 
 
-def cases(seed):
-    yield "9-DOF random, omega = 2, 3% modulation", random_system(np.random.default_rng(seed), 9, omega=2.0, depth=0.03)
-    yield "Mathieu a = 1, q = 1 (first tongue)", mathieu(1.0, 1.0)
-    yield "driveline, 5 deg offset, c_d = 0.004, f0 = 0.5625", hill.Driveline.offset(5.0, c_d=0.004).system(0.5625)
+def err(result, truth, omega):
+    return hill.exponent_distance(result.exponents, truth, omega)
+
+
+def verdict(ok):
+    return "met" if ok else "NOT met"
+
+
+def nine_dof(repeat, seed):
+    print("## 9-DOF random systems, tol 1e-8\n")
+    print("| case | DOP853 | Hill dense | Hill structured, cold | warm, 1% in depth | warm, 1% in omega |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    rows = []
+    for vary_mass in (True, False):
+        make = lambda depth=0.03, omega=2.0: random_system(
+            np.random.default_rng(seed), 9, omega=omega, depth=depth, vary_mass=vary_mass
+        )
+        s = make()
+        truth = hill.analyze(s, harmonics=16, solver="dense").exponents
+        td, d = timed(lambda: floquet_ref.analyze(s, tol=1e-8), repeat)
+        tx, x = timed(lambda: hill.analyze(s, tol=1e-8, solver="dense"), repeat)
+        tc, c = timed(lambda: hill.analyze(s, tol=1e-8), repeat)
+        warm = {}
+        for name, s1 in (("depth", make(depth=0.0303)), ("omega", make(omega=2.02))):
+            prev = hill.analyze(s1, tol=1e-8)  # the neighbour, solved once
+            tw, w = timed(lambda: hill.analyze(s, tol=1e-8, guess=prev), repeat)
+            warm[name] = (tw, w, err(w, truth, s.omega))
+        label = "time-varying M" if vary_mass else "constant M"
+        print(
+            f"| {label} | {td * 1e3:.1f} ms, error {err(d, truth, s.omega):.0e} "
+            f"| {tx * 1e3:.1f} ms ({td / tx:.1f}x) "
+            f"| {tc * 1e3:.2f} ms ({td / tc:.1f}x; {tx / tc:.1f}x dense), error {err(c, truth, s.omega):.0e}, "
+            f"{'+'.join(c.info['eigensolvers'])} "
+            + "".join(
+                f"| {tw * 1e3:.2f} ms ({td / tw:.1f}x), error {e:.0e}, {'+'.join(w.info['eigensolvers'])} "
+                for tw, w, e in warm.values()
+            )
+            + "|"
+        )
+        rows.append((label, td, tc, warm["depth"][0]))
+    print()
+    for label, td, tc, tw in rows:
+        print(
+            f"- {label}: cold {td / tc:.1f}x DOP853 (target >= 5x: {verdict(td / tc >= 5)}), "
+            f"{tc * 1e3:.2f} ms (target < 5 ms: {verdict(tc < 5e-3)}); warm {td / tw:.1f}x "
+            f"(target >= 12x: {verdict(td / tw >= 12)}), {tw * 1e3:.2f} ms (target < 2 ms: {verdict(tw < 2e-3)})"
+        )
+    print()
+
+
+def driveline(repeat):
+    print("## Driveline, 5 deg offset, c_d = 0.004, tol 1e-8\n")
+    print("| f0 | DOP853 | Hill dense | Hill structured, cold | warm along the speed sweep (f0 / 1.01 -> f0) |")
+    print("| --- | --- | --- | --- | --- |")
+    d = hill.Driveline.offset(5.0, c_d=0.004)
+    cold_ok, warm_ok = [], []
+    for f0 in SPEEDS:
+        s = d.system(f0)
+        prev = hill.analyze(d.system(f0 / 1.01), tol=1e-8)
+        truth = hill.analyze(s, harmonics=16, solver="dense").exponents
+        td, r = timed(lambda: floquet_ref.analyze(s, tol=1e-8), repeat)
+        tx, x = timed(lambda: hill.analyze(s, tol=1e-8, solver="dense"), repeat)
+        tc, c = timed(lambda: hill.analyze(s, tol=1e-8), repeat)
+        tw, w = timed(lambda: hill.analyze(s, tol=1e-8, guess=prev), repeat)
+        cold_ok.append(tc < 5e-3)
+        warm_ok.append(tw < 2e-3)
+        print(
+            f"| {f0} | {td * 1e3:.1f} ms | {tx * 1e3:.1f} ms | {tc * 1e3:.2f} ms ({td / tc:.1f}x; {tx / tc:.1f}x dense), "
+            f"error {err(c, truth, s.omega):.0e}, {'+'.join(c.info['eigensolvers'])} "
+            f"| {tw * 1e3:.2f} ms ({td / tw:.1f}x), error {err(w, truth, s.omega):.0e}, {'+'.join(w.info['eigensolvers'])} |"
+        )
+    print(f"\n- cold under 5 ms at {sum(cold_ok)} of {len(SPEEDS)} speeds ({verdict(all(cold_ok))}); "
+          f"warm under 2 ms at {sum(warm_ok)} of {len(SPEEDS)} ({verdict(all(warm_ok))})\n")
+
+
+def exact_stable(q, a):
+    """Ince-Strutt verdict from scipy: stable bands (a_m, b_m+1)."""
+    return any(mathieu_a(m, q) < a < mathieu_b(m + 1, q) for m in range(8))
+
+
+def mathieu_grid(n):
+    print(f"## Mathieu {n} x {n} grid (q 0.5-5, a -2..10), default tol 1e-10, as a sweep\n")
+    Q = np.linspace(0.5, 5.0, n)
+    A = np.linspace(-2.0, 10.0, n)
+    exact = np.array([[exact_stable(q, a) for q in Q] for a in A])
+
+    def sweep(**kw):
+        stable = np.zeros_like(exact)
+        harmonics = np.zeros(exact.shape, dtype=int)
+        solvers = {}
+        t = time.perf_counter()
+        for i, a in enumerate(A):
+            prev = None
+            for j, q in enumerate(Q):
+                opts = dict(kw)
+                if prev is not None and kw.get("warm"):
+                    opts["guess"] = prev
+                opts.pop("warm", None)
+                r = hill.analyze(mathieu(a, q), **opts)
+                prev = r if r.converged else None
+                stable[i, j] = r.stable
+                harmonics[i, j] = r.harmonics
+                for name in r.info["eigensolvers"]:
+                    solvers[name] = solvers.get(name, 0) + 1
+        return (time.perf_counter() - t) / exact.size, stable, harmonics, solvers
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", hill.ConvergenceWarning)
+        tx, sx, hx, _ = sweep(solver="dense")
+        tc, sc, _, solc = sweep()
+        tw, sw, _, solw = sweep(warm=True)
+        t = time.perf_counter()
+        sk = np.array([[np.max(koopman.exponents(mathieu(a, q), int(hx[i, j])).real) <= hill.STABILITY_TOL * 2.0
+                        for j, q in enumerate(Q)] for i, a in enumerate(A)])
+        tk = (time.perf_counter() - t) / exact.size
+    print("| method | per point | wrong verdicts | levels solved |")
+    print("| --- | --- | --- | --- |")
+    print(f"| Hill dense | {tx * 1e3:.2f} ms | {(sx != exact).sum()} | |")
+    print(f"| Hill structured, cold | {tc * 1e3:.2f} ms ({tx / tc:.1f}x) | {(sc != exact).sum()} | {solc} |")
+    print(f"| Hill structured, warm along rows | {tw * 1e3:.2f} ms ({tx / tw:.1f}x) | {(sw != exact).sum()} | {solw} |")
+    print(f"| Koopman-Hill projection, same N as dense | {tk * 1e3:.2f} ms | {(sk != exact).sum()} | |")
+    best = min(tc, tw)
+    print(f"\n- best {best * 1e3:.2f} ms per point (target < 0.3 ms: {verdict(best < 3e-4)}); "
+          f"wrong verdicts {(sw != exact).sum()} (target 0: {verdict((sw != exact).sum() == 0)})\n")
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeat", type=int, default=7)
+    ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--seed", type=int, default=2)
+    ap.add_argument("--grid", type=int, default=40)
     args = ap.parse_args()
-    print("| case | Hill (adaptive, tol 1e-8) | DOP853, default rtol 1e-12 | DOP853, rtol 1e-9 | ratios |")
-    print("| --- | --- | --- | --- | --- |")
-    for name, system in cases(args.seed):
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", hill.ConvergenceWarning)
-            truth = hill.analyze(system, harmonics=16).exponents
-            th, h = timed(lambda: hill.analyze(system, tol=1e-8), args.repeat)
-            td, d = timed(lambda: floquet_ref.analyze(system, tol=1e-8), args.repeat)
-            tr, r = timed(lambda: floquet_ref.analyze(system, rtol=1e-9, atol=1e-12, tol=1e-8), args.repeat)
-        eh = hill.exponent_distance(h.exponents, truth, system.omega)
-        ed = hill.exponent_distance(d.exponents, truth, system.omega)
-        er = hill.exponent_distance(r.exponents, truth, system.omega)
-        print(
-            f"| {name} | {th * 1e3:.1f} ms, N = {h.harmonics}, error {eh:.0e} | "
-            f"{td * 1e3:.1f} ms, error {ed:.0e} | {tr * 1e3:.1f} ms, error {er:.0e} | "
-            f"{td / th:.1f}x, {tr / th:.1f}x |"
-        )
-    print("\nTargets (9-DOF case): DOP853 / Hill >= 2x; Hill < 20 ms.")
+    limit_blas_threads(1)  # one evaluation per core, as in sweeps
+    nine_dof(args.repeat, args.seed)
+    driveline(args.repeat)
+    mathieu_grid(args.grid)
 
 
 if __name__ == "__main__":

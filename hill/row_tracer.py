@@ -121,11 +121,11 @@ def _counters(probe) -> dict:
 class _RowProbe:
     """Indicator along lines of a factory, with a memo; lives in a worker.
 
-    With Hill's method each evaluation is warm-started (``guess``) at the
-    truncation of the nearest point evaluated before, in units of the axis
-    ranges ``scale``: neighbouring points of a root search need about the
-    same number of harmonics, and a truncation that already meets the
-    tolerance by its own estimate is then accepted after one eigensolve.
+    With Hill's method each evaluation is warm-started (``guess``) from the
+    result of the nearest point evaluated before, in units of the axis
+    ranges ``scale``: its truncation, exponents and eigenvectors start the
+    structured solver, and a truncation that already meets the tolerance by
+    its own estimate is then accepted after one solve.
     """
 
     def __init__(self, factory, method, tol, options, scale=(1.0, 1.0)):
@@ -140,14 +140,16 @@ class _RowProbe:
         self.cpu = 0.0
         self.scale = (float(scale[0]) or 1.0, float(scale[1]) or 1.0)
         self._warm = method == "hill" and "harmonics" not in options and "guess" not in options
-        self._seen = []  # (x / sx, y / sy, harmonics) of good evaluations
+        self._seen = []  # (x / sx, y / sy) of good evaluations
+        self._results = []  # and their results
+        self._own = {}  # point -> its own last good result (refine starts there)
 
     def _guess(self, x, y):
         if not (self._warm and self._seen):
             return None
         pts = np.asarray(self._seen)
         d = np.abs(pts[:, 0] - x / self.scale[0]) + np.abs(pts[:, 1] - y / self.scale[1])
-        return int(pts[int(np.argmin(d)), 2])
+        return self._results[int(np.argmin(d))]
 
     def __call__(self, x, y):
         key = (float(x), float(y))
@@ -160,10 +162,7 @@ class _RowProbe:
         """Evaluate ``(x, y)`` again at the tighter ``tol`` (warm-started at
         its own truncation); the memo keeps the refined value."""
         key = (float(x), float(y))
-        old = self.memo.get(key)
-        guess = None
-        if self._warm and old is not None and old[3][5] > 0:
-            guess = int(old[3][5])
+        guess = self._own.get(key) if self._warm else None
         return self._evaluate(key, tol, guess)
 
     def _evaluate(self, key, tol, guess):
@@ -179,8 +178,11 @@ class _RowProbe:
             if failed:
                 self.unconverged += 1
                 code = CROSSINGS.index(result.crossing)
-            elif harmonics > 0 and tol == self.tol:
-                self._seen.append((key[0] / self.scale[0], key[1] / self.scale[1], harmonics))
+            elif harmonics > 0:
+                self._own[key] = result
+                if tol == self.tol:
+                    self._seen.append((key[0] / self.scale[0], key[1] / self.scale[1]))
+                    self._results.append(result)
             value = (growth - STABILITY_TOL * result.omega, code, abs(theta), record,
                      (np.asarray(result.exponents), float(result.omega)))
         self.memo[key] = value

@@ -233,12 +233,26 @@ def default_workers() -> int:
 
 
 def _run_chunk(factory, points, method, tol, options, parent_pid):
-    """Worker task: evaluate a chunk of points; returns (records, reasons)."""
+    """Worker task: evaluate a chunk of points; returns (records, reasons).
+
+    With Hill's method each point is warm-started from the last converged
+    point of the chunk (``analyze(..., guess=result)``): its exponents and
+    eigenvectors start the structured solver.  A point's result then depends
+    on its chunk's earlier points, but only within ``tol`` (every result is
+    verified and meets ``tol`` by its own estimate either way), so charts of
+    any chunking or worker count agree within their error estimates.
+    """
     if os.getpid() != parent_pid:
         limit_blas_threads(1)
+    options = options or {}
+    warm = method == "hill" and "harmonics" not in options and "guess" not in options
     records, reasons = [], []
+    previous = None
     for x, y in points:
-        record, reason, _ = evaluate_point(factory, float(x), float(y), method, tol, options)
+        opts = options if previous is None else {**options, "guess": previous}
+        record, reason, result = evaluate_point(factory, float(x), float(y), method, tol, opts)
+        if warm and result is not None and result.converged:
+            previous = result
         records.append(record)
         reasons.append(reason)
     return records, reasons

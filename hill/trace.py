@@ -277,7 +277,11 @@ class BoundaryList(list):
 
 # ------------------------------------------------------------- evaluation
 class _Indicator:
-    """The corrector scalar ``g`` with a per-point memo and bookkeeping."""
+    """The corrector scalar ``g`` with a per-point memo and bookkeeping.
+
+    With Hill's method each evaluation is warm-started from the result of
+    the nearest point evaluated before (``analyze(..., guess=result)``).
+    """
 
     def __init__(self, factory, x0, y0, sx, sy, method, tol, options):
         self.factory, self.method, self.tol, self.options = factory, method, tol, options
@@ -286,6 +290,15 @@ class _Indicator:
         self.memo: dict[tuple[float, float], tuple[float, int, float, bool, float]] = {}
         self.evaluations = 0
         self.unconverged = 0
+        self._warm = method == "hill" and "harmonics" not in options and "guess" not in options
+        self._points: list[tuple[float, float]] = []
+        self._results: list = []
+
+    def _options(self, key):
+        if not (self._warm and self._points):
+            return self.options
+        d = np.abs(np.asarray(self._points) - np.asarray(key)).sum(axis=1)
+        return {**self.options, "guess": self._results[int(np.argmin(d))]}
 
     def real(self, z) -> tuple[float, float]:
         p = self.origin + self.scale * np.asarray(z, float)
@@ -301,9 +314,12 @@ class _Indicator:
         if hit is not None:
             return hit
         x, y = self.real(key)
-        record, reason, result = evaluate_point(self.factory, x, y, self.method, self.tol, self.options)
+        record, reason, result = evaluate_point(self.factory, x, y, self.method, self.tol, self._options(key))
         self.evaluations += 1
         growth, _, code, theta, _, _, _, failed = record
+        if self._warm and result is not None and not failed:
+            self._points.append(key)
+            self._results.append(result)
         if result is None:
             value = (math.nan, FAILED, math.nan, True, math.nan)
         else:

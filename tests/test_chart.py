@@ -100,7 +100,11 @@ def test_monodromy_method_agrees(mathieu_chart):
 def test_default_process_pool_matches_serial(mathieu_chart):
     c = stability_chart(MathieuFactory(), ("q", Q), ("a", A), progress=False)
     assert c.timings["workers"] == (os.cpu_count() or 1)
-    assert np.array_equal(c.growth, mathieu_chart.growth)
+    # chunks differ with the worker count and each point is warm-started
+    # from its chunk's previous one, so the growth rates agree to the two
+    # charts' error estimates (each within its own of the truth), and the
+    # verdicts exactly (no grid point lies that close to a boundary)
+    assert np.all(np.abs(c.growth - mathieu_chart.growth) <= c.error + mathieu_chart.error)
     assert np.array_equal(c.stable, mathieu_chart.stable)
 
 
