@@ -151,12 +151,15 @@ def _window(centroid: np.ndarray) -> tuple[float, float]:
 def central_classes(lam, V, centroid, omega: float) -> bool:
     """Are these eigenpairs one central copy of each of distinct Floquet classes?
 
-    True when every centroid lies in the centroid window placed by the rule
-    above from these eigenvectors alone, and no pair is a shifted copy of
-    one another (:func:`_is_copy`).  ``len(lam)`` distinct, non-copy
-    eigenpairs of a truncated Hill problem inside one unit window of
-    centroids are exactly what the centroid-window rule selects when
-    ``len(lam)`` is the state dimension.
+    True when every centroid lies within one harmonic of zero, all of them
+    within one half-open unit window (``max - min < 1``), and no pair is a
+    shifted copy of one another (:func:`_is_copy`).  Copies of one class
+    have centroids an integer apart, so ``len(lam)`` distinct, non-copy
+    eigenpairs spread over less than one harmonic are one per class: with
+    ``len(lam)`` the state dimension, what the centroid-window rule selects
+    (the rule places its window in the largest gap because it must choose
+    among all copies; a check of given eigenpairs needs only the spread,
+    which also accepts the +-1/2 ties of negative multipliers).
 
     Parameters
     ----------
@@ -171,8 +174,7 @@ def central_classes(lam, V, centroid, omega: float) -> bool:
     -------
     bool
     """
-    lo, hi = _window(centroid)
-    if not np.all((centroid >= lo) & (centroid < hi)):
+    if not (np.all(np.abs(centroid) < 1.0) and centroid.max() - centroid.min() < 1.0):
         return False
     # only pairs whose folded exponents agree can be copies
     d = lam[:, None] - lam[None, :]

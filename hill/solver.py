@@ -12,7 +12,7 @@ from .hill_matrix import hill_spectrum
 from .result import ConvergenceWarning, FloquetResult, canonical_exponents, exponent_distance
 from .selection import central_classes, select_exponents
 from .selection import DUPLICATE_EXPONENT_TOL as DUPLICATE_TOL
-from .structured import Chain, fit_harmonics, mean_start, null_vector, solve_structured
+from .structured import Chain, fit_harmonics, mean_start, ritz_pairs, solve_structured
 from .system import PeriodicSystem
 
 __all__ = ["analyze", "DEFAULT_MAX_SIZE"]
@@ -67,9 +67,22 @@ MIN_HARMONICS = 2
 #: a wrong mirror fails the class check and the dense path decides.
 SELF_CONJUGATE_BAND = 0.05
 
+#: Smallest state dimension that takes the structured solver by default.
+#: Below it the whole Hill matrix has a few dozen rows, and its dense
+#: eigen-decomposition costs less than the Python overhead of the Newton
+#: iteration (measured by benchmarks/bench_core.py: Mathieu, s = 2, dense
+#: 2.7 ms a point against 2.5-6 ms structured; 9-DOF, s = 18, dense 16 ms
+#: against 3.5-8 ms).
+STRUCTURED_MIN_STATE = 4
+
 #: Rounds of start repair (a non-central copy moved to the centre, a
 #: duplicated class sent to another root) before the dense path decides.
 REPAIR_ROUNDS = 2
+
+#: Shift-and-invert steps that grow the subspace of a collision repair from
+#: its two vectors (to 2 (1 + steps) columns): enough to hold the missed
+#: eigenvector next to the found one.
+RITZ_STEPS = 3
 
 
 def _sort_key(lam: np.ndarray) -> np.ndarray:
@@ -89,20 +102,33 @@ def _pencil_scale(system: PeriodicSystem, N: int) -> float:
 def _solve(system: PeriodicSystem, N: int, start=None, chain=None, timings=None):
     """One truncation: selected, corrected exponents and their data.
 
-    With a ``start`` (unfolded exponents and central-harmonic vectors of a
-    nearby solution) and a structured ``chain``, the wanted eigenpairs are
-    refined by :mod:`hill.structured` and verified; if that does not yield a
-    verified set of one central eigenpair per Floquet class, the dense
-    eigen-decomposition decides.
+    With a ``start`` (unfolded exponents and eigenvectors of a nearby
+    solution) and a structured ``chain``, the wanted eigenpairs are refined
+    by :mod:`hill.structured` and verified.  If that does not yield one
+    central eigenpair per Floquet class, the classes are taken afresh from
+    the dense eigen-decomposition of the smallest truncation
+    (``MIN_HARMONICS``, cheap) and refined at ``N`` from there; if that fails
+    too, the dense eigen-decomposition at ``N`` decides.
     """
     t0 = time.perf_counter()
     if start is not None and chain is not None:
         found = _structured_eigenpairs(system, N, start, chain)
+        if found is None and N > MIN_HARMONICS:
+            _tick(timings, "structured-failed", t0)
+            t0 = time.perf_counter()
+            fresh = _dense(system, MIN_HARMONICS, timings)["start"]
+            t0 = time.perf_counter()
+            found = _structured_eigenpairs(system, N, fresh, chain)
         if found is not None:
             _tick(timings, "structured", t0)
             return _finish(system, N, *found, timings=timings)
         _tick(timings, "structured-failed", t0)
-        t0 = time.perf_counter()
+    return _dense(system, N, timings)
+
+
+def _dense(system: PeriodicSystem, N: int, timings=None):
+    """One truncation by the dense eigen-decomposition and the centroid-window selection."""
+    t0 = time.perf_counter()
     spec = hill_spectrum(system, N)
     _tick(timings, "dense-eig", t0)
     t0 = time.perf_counter()
@@ -126,10 +152,8 @@ def _tick(timings, key, t0):
 def _structured_eigenpairs(system, N, start, chain):
     """Verified central eigenpairs by the structured solver, or None.
 
-    A start that converged to a non-central copy is moved to the central one
-    and solved again; when two starts converged to one class (so exactly one
-    class is missing), the second restarts from the missing exponent that
-    Liouville's formula gives (sum of exponents = mean trace, mod i omega).  At most ``REPAIR_ROUNDS`` such
+    Starts that broke the class check are repaired (:func:`_repair_starts`)
+    and solved again.  At most ``REPAIR_ROUNDS`` such
     rounds; what still fails the class check goes to the dense path.
     """
     lam0, Q0 = start
@@ -150,7 +174,7 @@ def _structured_eigenpairs(system, N, start, chain):
         centroid = energy.sum(axis=2) @ np.arange(-N, N + 1)
         if central_classes(raw, V, centroid, omega):
             break
-        new = _repair_starts(chain, N, raw, V, centroid, solve.size, partner, starts_l, omega) if round_ < REPAIR_ROUNDS else None
+        new = _repair_starts(chain, N, raw, V, centroid, solve.size, partner, starts_l, starts_v, omega) if round_ < REPAIR_ROUNDS else None
         if new is None:
             return None
         idx = np.array(sorted(new))
@@ -212,29 +236,66 @@ def _splice(sol, idx, part):
     )
 
 
-def _repair_starts(chain, N, raw, V, centroid, n_solved, partner, starts, omega):
-    """New starts for the solved eigenpairs that broke the class check, or None."""
+def _shift(Y, m: int):
+    """Harmonic blocks of the copy ``(lam + i m omega, Y_{k+m})``: ``Y`` moved ``m`` blocks down."""
+    out = np.zeros_like(Y)
+    K = Y.shape[0]
+    if abs(m) >= K:
+        return out
+    if m >= 0:
+        out[: K - m] = Y[m:]
+    else:
+        out[-m:] = Y[: K + m]
+    return out
+
+
+def _repair_starts(chain, N, raw, V, centroid, n_solved, partner, starts, starts_v, omega):
+    """New starts for the solved eigenpairs that broke the class check, or None.
+
+    * Two eigenpairs that are copies of one class: the solved one restarts
+      from a Ritz pair near the collision (:func:`hill.structured.ritz_pairs`
+      on the two vectors involved) that is not a copy of any class found,
+      which is the class the two starts both missed.
+    * An eigenpair outside the centroid window: it restarts from its copy
+      shifted into the window.
+
+    A mirrored conjugate follows its original; what cannot be repaired
+    returns None (the dense path decides).
+    """
     from .selection import _is_copy, _window
 
+    nq = chain.n
     new = {}
     d = raw[:, None] - raw[None, :]
     d = np.abs(d - 1j * omega * np.round(d.imag / omega))
-    pairs = [
+    pairs = {
         (int(i), int(j))
         for i, j in np.argwhere(np.tril(d <= DUPLICATE_TOL * omega, -1))
         if _is_copy(raw[i], V[:, :, i], raw[j], V[:, :, j], omega)
-    ]
-    if len(pairs) > 1:
-        return None
-    if pairs:
-        # one class taken twice, so exactly one is missing: Liouville's
-        # formula, sum of exponents = mean trace (mod i omega), gives it
-        k = max(pairs[0]) if max(pairs[0]) < n_solved else min(pairs[0])
-        if k >= n_solved:
+    }
+    for i, j in sorted(pairs):
+        k = i if i < n_solved else (j if j < n_solved else None)
+        if k is None:
+            # two mirrors: they follow if their originals collided too
+            a, b = int(partner[i - n_solved]), int(partner[j - n_solved])
+            if (max(a, b), min(a, b)) in pairs:
+                continue
             return None
-        missing = chain.system.mean_trace() - (raw.sum() - raw[k])
-        missing += 1j * omega * np.round((starts[k] - missing).imag / omega)
-        new[k] = (missing, null_vector(chain, N, missing))
+        if k in new:
+            continue
+        keep = j if k == i else i
+        m = int(np.round((raw[keep] - starts[k]).imag / omega))
+        s_lam, s_vec = starts[k] + 1j * m * omega, _shift(starts_v[:, :, k], m)
+        gap = abs(raw[keep] - s_lam)
+        sigma = 0.5 * (raw[keep] + s_lam) if gap > 1e-6 * omega else raw[keep] + 1e-3 * omega * (1 + 1j)
+        theta, Y = ritz_pairs(chain, N, sigma, np.stack([V[:, :nq, keep], s_vec], axis=2), steps=RITZ_STEPS)
+        for t, y in zip(theta, np.moveaxis(Y, 2, 0)):
+            dt = t - raw
+            if np.abs(dt - 1j * omega * np.round(dt.imag / omega)).min() > DUPLICATE_TOL * omega:
+                new[k] = (t, y)
+                break
+        else:
+            return None
     lo, hi = _window(np.delete(centroid, list(new)))
     out = (centroid < lo) | (centroid >= hi)
     for j in np.flatnonzero(out):
@@ -248,14 +309,7 @@ def _repair_starts(chain, N, raw, V, centroid, n_solved, partner, starts, omega)
         m = int(np.floor(centroid[j] - lo))
         if abs(m) > N:
             return None
-        # the copy (lam + i m omega, Y_{k+m}) is centred m harmonics lower
-        Y = np.zeros((2 * N + 1, chain.n), dtype=complex)
-        Yj = V[:, : chain.n, j]
-        if m >= 0:
-            Y[: 2 * N + 1 - m] = Yj[m:]
-        else:
-            Y[-m:] = Yj[: 2 * N + 1 + m]
-        new[int(j)] = (raw[j] + 1j * m * omega, Y)
+        new[int(j)] = (raw[j] + 1j * m * omega, _shift(V[:, :nq, j], m))
     return new or None
 
 
@@ -478,15 +532,17 @@ def analyze(
         plus rounding, plus the Liouville residual); otherwise the adaptive
         scheme goes on from it.  Ignored when ``harmonics`` is given, except
         for the start values.
-    solver : {"auto", "dense"}, optional
+    solver : {"auto", "structured", "dense"}, optional
         ``"auto"`` (default): for coefficients with one harmonic
-        (``bandwidth == 1``), the structured solver of :mod:`hill.structured`
+        (``bandwidth == 1``) and a state of at least
+        :data:`STRUCTURED_MIN_STATE` components, the structured solver of :mod:`hill.structured`
         (Newton on the matrix continued fraction, ``O(N n^3)``), whose
         exponents are accepted only after the class check of
         :func:`hill.selection.central_classes`, and the dense
         eigen-decomposition wherever that check fails or the bandwidth is
-        larger.  ``"dense"``: the dense eigen-decomposition of the whole
-        truncated Hill matrix at every level (the reference).
+        larger.  ``"structured"``: the same without the size threshold.
+        ``"dense"``: the dense eigen-decomposition of the whole truncated
+        Hill matrix at every level (the reference).
 
     Returns
     -------
@@ -536,8 +592,8 @@ def analyze(
         if isinstance(guess, bool) or not isinstance(guess, (int, np.integer)) or guess < 1:
             raise ValueError(f"guess must be a positive integer or a FloquetResult of hill.analyze, got {guess!r}")
         guess = int(min(guess, max_harmonics))
-    if solver not in ("auto", "dense"):
-        raise ValueError(f"solver must be 'auto' or 'dense', got {solver!r}")
+    if solver not in ("auto", "structured", "dense"):
+        raise ValueError(f"solver must be 'auto', 'structured' or 'dense', got {solver!r}")
 
     t_start = time.perf_counter()
     timings: dict[str, float] = {}
@@ -546,7 +602,7 @@ def analyze(
     history = []
     stalled = False
     chain = None
-    if solver == "auto" and H == 1:
+    if H == 1 and (solver == "structured" or (solver == "auto" and s >= STRUCTURED_MIN_STATE)):
         chain = Chain(system)
         if start is None:
             t0 = time.perf_counter()

@@ -505,3 +505,119 @@ def null_vector(chain: Chain, N: int, lam: complex) -> np.ndarray:
             nrm = np.sqrt(np.sum(np.abs(y0) ** 2) + np.sum(np.abs(ys) ** 2))
             y0, ys = y0 / nrm, ys / nrm
     return _join(y0, ys, N)[:, :, 0]
+
+
+def _coefficient_blocks(chain: Chain, N: int):
+    """Matrix coefficients of ``T(lam) = sum_r lam^r C_r`` as banded blocks.
+
+    ``C_r[k, m] = sum_{p >= r} binom(p, r) (i m omega)^(p - r) X^(p)_{k-m}``;
+    returned as an array (R, 3, K, n, n): index ``r``, ``h + 1`` and column
+    harmonic ``m + N``.
+    """
+    from math import comb
+
+    P, n = chain.P, chain.n
+    m = np.arange(-N, N + 1)
+    out = np.zeros((P, 3, m.size, n, n), dtype=complex)
+    for r in range(P):
+        for p in range(r, P):
+            w = comb(p, r) * (1j * m * chain.omega) ** (p - r)  # (K,)
+            out[r] += w[None, :, None, None] * chain.coef[p][:, None]
+    return out
+
+
+def _apply_blocks(C, Y, N):
+    """``C_r Y`` for every ``r``: Y (K, n, g) -> (R, K, n, g)."""
+    R = C.shape[0]
+    out = np.zeros((R,) + Y.shape, dtype=complex)
+    for h in (-1, 0, 1):
+        # row k = m + h: columns m with both inside
+        lo, hi = max(-N, -N - h), min(N, N - h)
+        if lo > hi:
+            continue
+        cols = slice(lo + N, hi + N + 1)
+        rows = slice(lo + h + N, hi + h + N + 1)
+        out[:, rows] += np.matmul(C[:, h + 1, cols], Y[cols][None])
+    return out
+
+
+def ritz_pairs(chain: Chain, N: int, sigma: complex, Y0, steps: int = 2):
+    """Eigenpairs of the truncation near ``sigma`` from a small subspace.
+
+    The subspace starts from the columns of ``Y0`` and grows by ``steps``
+    applications of ``T(sigma)^-1 T'(sigma)`` (shift and invert: the
+    eigenvectors of the eigenvalues nearest ``sigma`` grow fastest); the
+    polynomial problem is projected on it (Rayleigh-Ritz) and solved by a
+    companion linearisation.  Distinct Ritz pairs come out even when the
+    eigenvalues near ``sigma`` nearly coincide, which separate Newton runs
+    cannot guarantee.
+
+    Parameters
+    ----------
+    chain : Chain
+    N : int
+    sigma : complex
+        Shift (not an eigenvalue).
+    Y0 : ndarray, shape (2N+1, n, g)
+        Start vectors.
+    steps : int, optional
+
+    Returns
+    -------
+    theta : ndarray, shape (k,)
+        Ritz values sorted by distance to ``sigma``.
+    Y : ndarray, shape (2N+1, n, k)
+        Ritz vectors (unit norm).
+    """
+    K, n = 2 * N + 1, chain.n
+    f = chain.factor(np.array([sigma], dtype=complex), N)
+    blocks = [np.asarray(Y0, complex).reshape(K * n, -1)]
+    cur = blocks[0]
+    with np.errstate(all="ignore"):
+        for _ in range(steps):
+            Yc = cur.reshape(K, n, -1)
+            y0, ys = _split(Yc, N)
+            # one factorisation (batch 1) serves all columns by broadcasting
+            b0, bs = chain.apply_derivative(_broadcast(f, y0.shape[0]), y0, ys)
+            x0, xs = chain.solve(_broadcast(f, y0.shape[0]), b0, bs)
+            cur = _join(x0, xs, N).reshape(K * n, -1)
+            blocks.append(cur)
+        Zq, _ = np.linalg.qr(np.concatenate(blocks, axis=1))
+        keep = np.all(np.isfinite(Zq), axis=0)
+        Zq = Zq[:, keep]
+        Z = Zq.reshape(K, n, -1)
+        CZ = _apply_blocks(_coefficient_blocks(chain, N), Z, N).reshape(chain.P, K * n, -1)
+        Cr = np.einsum("ai,rab->rib", Zq.conj(), CZ)  # projected C_r, (R, g, g)
+        g = Cr.shape[1]
+        if chain.P == 2:
+            theta, c = _generalized_eig(Cr[0], -Cr[1])
+        else:  # quadratic: companion [[0, I], [-C0, -C1]] v = lam [[I, 0], [0, C2]] v
+            A = np.block([[np.zeros((g, g)), np.eye(g)], [-Cr[0], -Cr[1]]])
+            B = np.block([[np.eye(g), np.zeros((g, g))], [np.zeros((g, g)), Cr[2]]])
+            theta, c = _generalized_eig(A, B)
+            c = c[:g]
+    ok = np.isfinite(theta)
+    theta, c = theta[ok], c[:, ok]
+    Y = (Zq @ c).reshape(K, n, -1)
+    Y = Y / np.linalg.norm(Y.reshape(K * n, -1), axis=0)
+    order = np.argsort(np.abs(theta - sigma))
+    return theta[order], Y[:, :, order]
+
+
+def _generalized_eig(A, B):
+    import scipy.linalg
+
+    return scipy.linalg.eig(A, B)
+
+
+def _broadcast(f, b):
+    """Factors of batch 1 viewed as a batch of ``b`` (for many right-hand sides)."""
+    out = {"N": f["N"]}
+    for key, val in f.items():
+        if key == "N":
+            continue
+        if key in ("S", "d00"):
+            out[key] = np.broadcast_to(val, (b,) + val.shape[1:])
+        else:
+            out[key] = np.broadcast_to(val, val.shape[:2] + (b,) + val.shape[3:])
+    return out

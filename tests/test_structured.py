@@ -22,7 +22,9 @@ from .references import mathieu, random_system, wrapped_error
 
 
 def _both(system, tol=1e-10, **kw):
-    return hill.analyze(system, tol=tol, **kw), hill.analyze(system, tol=tol, solver="dense", **kw)
+    # "structured" also below the size threshold of "auto", so that the
+    # small hard cases run on the structured solver
+    return hill.analyze(system, tol=tol, solver="structured", **kw), hill.analyze(system, tol=tol, solver="dense", **kw)
 
 
 def _agree(fast, dense, ref, omega):
@@ -91,7 +93,7 @@ def test_negative_multipliers_inside_the_first_mathieu_tongue():
     a = 0.5 * (scipy.special.mathieu_a(1, q) + scipy.special.mathieu_b(1, q))
     inside = hill.analyze(mathieu(a, q))
     s = mathieu(a + 0.01, q)
-    fast = hill.analyze(s, guess=inside)
+    fast = hill.analyze(s, guess=inside, solver="structured")
     dense = hill.analyze(s, solver="dense")
     _agree(fast, dense, floquet_ref.analyze(s), s.omega)
     assert fast.info["eigensolvers"][0] == "structured"
@@ -163,6 +165,9 @@ def test_unrepairable_starts_are_refused_and_the_dense_path_decides():
     assert _structured_eigenpairs(s, 4, bad, Chain(s)) is None
     r = hill.analyze(s, harmonics=4)
     assert wrapped_error(r.exponents, hill.analyze(s, harmonics=4, solver="dense").exponents, s.omega) < 1e-12
+    # the size threshold of "auto": a 1-DOF system goes dense, "structured" forces it
+    assert hill.analyze(mathieu(3.0, 1.0)).info["eigensolvers"][0] == "eig-real"
+    assert "structured" in hill.analyze(mathieu(3.0, 1.0), solver="structured").info["eigensolvers"]
 
 
 def test_guess_from_a_system_of_another_size_is_refused():
@@ -179,7 +184,7 @@ def test_wider_bandwidth_takes_the_dense_path():
     s = hill.PeriodicSystem.from_fourier(
         1.0, M=[[1.0]], C=[[0.02]], K={0: [[1.3]], 1: ([[0.2]], [[0.0]]), 2: ([[0.1]], [[0.0]])}
     )
-    r = hill.analyze(s)
+    r = hill.analyze(s, solver="structured")
     assert "structured" not in r.info["eigensolvers"]
     with pytest.raises(ValueError, match="bandwidth"):
         Chain(s)
