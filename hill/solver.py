@@ -77,7 +77,7 @@ STRUCTURED_MIN_STATE = 4
 
 #: Rounds of start repair (a non-central copy moved to the centre, a
 #: duplicated class sent to another root) before the dense path decides.
-REPAIR_ROUNDS = 2
+REPAIR_ROUNDS = 1
 
 #: Shift-and-invert steps that grow the subspace of a collision repair from
 #: its two vectors (to 2 (1 + steps) columns): enough to hold the missed
@@ -99,7 +99,7 @@ def _pencil_scale(system: PeriodicSystem, N: int) -> float:
     return 1.0 + c["K"] + c["C"] + N * system.omega * max(1.0, c["M"])
 
 
-def _solve(system: PeriodicSystem, N: int, start=None, chain=None, timings=None):
+def _solve(system: PeriodicSystem, N: int, start=None, chain=None, timings=None, tol: float = 0.0):
     """One truncation: selected, corrected exponents and their data.
 
     With a ``start`` (unfolded exponents and eigenvectors of a nearby
@@ -112,13 +112,13 @@ def _solve(system: PeriodicSystem, N: int, start=None, chain=None, timings=None)
     """
     t0 = time.perf_counter()
     if start is not None and chain is not None:
-        found = _structured_eigenpairs(system, N, start, chain)
+        found = _structured_eigenpairs(system, N, start, chain, tol)
         if found is None and N > MIN_HARMONICS:
             _tick(timings, "structured-failed", t0)
             t0 = time.perf_counter()
             fresh = _dense(system, MIN_HARMONICS, timings)["start"]
             t0 = time.perf_counter()
-            found = _structured_eigenpairs(system, N, fresh, chain)
+            found = _structured_eigenpairs(system, N, fresh, chain, tol)
         if found is not None:
             _tick(timings, "structured", t0)
             return _finish(system, N, *found, timings=timings)
@@ -149,7 +149,7 @@ def _tick(timings, key, t0):
         timings[key] = timings.get(key, 0.0) + time.perf_counter() - t0
 
 
-def _structured_eigenpairs(system, N, start, chain):
+def _structured_eigenpairs(system, N, start, chain, tol=0.0):
     """Verified central eigenpairs by the structured solver, or None.
 
     Starts that broke the class check are repaired (:func:`_repair_starts`)
@@ -163,7 +163,7 @@ def _structured_eigenpairs(system, N, start, chain):
     solve, partner = _conjugate_plan(lam0, omega) if system.is_real else (np.arange(lam0.size), np.zeros(0, int))
     starts_l = lam0[solve].astype(complex)
     starts_v = fit_harmonics(Q0[:, :, solve].astype(complex), N)
-    sol = solve_structured(chain, N, starts_l, starts_v)
+    sol = solve_structured(chain, N, starts_l, starts_v, tol)
     for round_ in range(REPAIR_ROUNDS + 1):
         if not sol.converged.all():
             return None
@@ -180,7 +180,7 @@ def _structured_eigenpairs(system, N, start, chain):
         idx = np.array(sorted(new))
         for j in idx:
             starts_l[j], starts_v[:, :, j] = new[j]
-        sol = _splice(sol, idx, solve_structured(chain, N, starts_l[idx], starts_v[:, :, idx]))
+        sol = _splice(sol, idx, solve_structured(chain, N, starts_l[idx], starts_v[:, :, idx], tol))
     K = 2 * N + 1
     # gap to the nearest other eigenvalue: the other classes' copies and this
     # class's own copies (i m omega away) stand for the truncated spectrum
@@ -610,7 +610,7 @@ def analyze(
             _tick(timings, "start", t0)
 
     def level(N, start):
-        return _solve(system, N, start, chain, timings)
+        return _solve(system, N, start, chain, timings, tol)
 
     if harmonics is not None:
         if isinstance(harmonics, bool) or not isinstance(harmonics, (int, np.integer)) or harmonics < 1:

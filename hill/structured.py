@@ -66,6 +66,17 @@ STEP_EPS_FACTOR = 64.0
 #: the bound is reported as the remainder).
 QUADRATIC_RATIO = 1e-2
 
+#: The iteration may stop when the bound on the step not taken is below this
+#: fraction of the requested tolerance: the bound enters the error estimate,
+#: where it then costs at most a thousandth of the tolerance.
+REMAINDER_FRACTION = 1e-3
+
+#: Inverse-iteration steps for the left eigenvectors, with factors at an
+#: eigenvalue converged to rounding: one step already damps every other
+#: left eigenvector by the last Newton step over its distance (1e-10 or
+#: less); the second is a margin for a start nearly orthogonal to it.
+LEFT_STEPS = 2
+
 
 class Chain:
     """Block LU factorisation of the block-tridiagonal polynomial Hill problem.
@@ -108,7 +119,9 @@ class Chain:
     def _at(self, mu, h):
         """``T_h(mu)`` for ``mu`` of shape (2, m) and one harmonic per side ``h`` (2,)."""
         n, P = self.n, self.P
-        pw = mu[..., None] ** np.arange(P)  # (2, m, P)
+        pw = np.ones(mu.shape + (P,), dtype=complex)  # (2, m, P)
+        for p in range(1, P):
+            pw[..., p] = pw[..., p - 1] * mu
         X = self.coef[:, np.asarray(h) + 1].reshape(P, 2, n * n).transpose(1, 0, 2)
         return np.matmul(pw, X).reshape(mu.shape + (n, n))
 
@@ -362,7 +375,7 @@ def mean_start(system: PeriodicSystem):
     return lam, (v / np.linalg.norm(v, axis=0, keepdims=True))[None]
 
 
-def solve_structured(chain: Chain, N: int, lam0, Q0) -> StructuredSolution:
+def solve_structured(chain: Chain, N: int, lam0, Q0, tol: float = 0.0) -> StructuredSolution:
     """Refine eigenpairs of the truncation ``N`` from starts ``(lam0, Q0)``.
 
     Parameters
@@ -374,16 +387,21 @@ def solve_structured(chain: Chain, N: int, lam0, Q0) -> StructuredSolution:
         Start eigenvalues (unfolded: near the central copy).
     Q0 : array_like, shape (2N0+1, n, m)
         Start eigenvectors of any truncation ``N0`` (padded or cut to ``N``).
+    tol : float, optional
+        Accuracy wanted of the exponents: the iteration may stop once the
+        bound on the step not taken is below ``REMAINDER_FRACTION * tol``
+        (default 0: only at the rounding level).  The bound is reported as
+        ``remainder``.
 
     Returns
     -------
     StructuredSolution
     """
     with np.errstate(all="ignore"):  # a diverging start ends as not converged, silently
-        return _solve_structured(chain, N, np.array(lam0, dtype=complex), fit_harmonics(np.asarray(Q0, complex), N))
+        return _solve_structured(chain, N, np.array(lam0, dtype=complex), fit_harmonics(np.asarray(Q0, complex), N), tol)
 
 
-def _solve_structured(chain: Chain, N: int, lam, Q) -> StructuredSolution:
+def _solve_structured(chain: Chain, N: int, lam, Q, tol) -> StructuredSolution:
     omega = chain.omega
     m = lam.size
     y0, ys = _split(Q, N)
@@ -393,7 +411,11 @@ def _solve_structured(chain: Chain, N: int, lam, Q) -> StructuredSolution:
     last = np.full(m, np.inf)
     remainder = np.zeros(m)
     eps = np.finfo(float).eps
-    facs = [None] * m  # factors of the last step, per exponent (index into a batch)
+    n = chain.n
+    # factors of each exponent's last step, for its left vector
+    fin_f = {"N": N, "S": np.zeros((m, n, n), complex)}
+    for key in ("Einv", "X", "G"):
+        fin_f[key] = np.zeros((N, 2, m, n, n), complex)
     it = 0
     active = np.arange(m)
     while active.size and it < MAX_ITERATIONS:
@@ -417,52 +439,29 @@ def _solve_structured(chain: Chain, N: int, lam, Q) -> StructuredSolution:
         # more, e_k^2 / e_{k-1} (an over-estimate while convergence is quadratic)
         predicted = np.where(np.isfinite(prev) & (a <= QUADRATIC_RATIO * prev), a**2 / prev, np.inf)
         floor = STEP_EPS_FACTOR * eps * (np.abs(la) + N * omega + 1.0)
-        fin = (a <= floor) | (predicted <= floor) | ~ok
+        fin = (a <= floor) | (predicted <= np.maximum(floor, REMAINDER_FRACTION * tol)) | ~ok
         remainder[active] = np.where(a <= floor, 0.0, np.minimum(predicted, a))
         last[active] = a
-        for pos in np.flatnonzero(fin):
-            facs[active[pos]] = (f, pos)
+        keep = fin if active.size and (it < MAX_ITERATIONS) else np.ones_like(fin)
+        idx = active[keep]
+        fin_f["S"][idx] = f["S"][keep]
+        for key in ("Einv", "X", "G"):
+            fin_f[key][:, :, idx] = f[key][:, :, keep]
         done[active[fin & ok]] = True
         active = active[~fin]
-    for pos, i in enumerate(active):  # not converged: the last factors, for shape only
-        facs[i] = (f, pos)
-    # left eigenvectors: two steps of inverse iteration on T^H with the
-    # factors of each exponent's last step (lam moved by a rounding-level
-    # step since, which changes them at that level only)
-    z0 = np.empty_like(y0)
-    zs = np.empty_like(ys)
-    for f, group in _groups(facs):
-        pos = np.array([p for _, p in group])
-        idx = np.array([i for i, _ in group])
-        sub = _take(f, pos)
-        c0, cs = y0[idx].conj(), ys[:, :, idx].conj()
-        for _ in range(2):
-            c0, cs = chain.solve_adjoint(sub, c0, cs)
-            nz = np.sqrt(np.sum(np.abs(c0) ** 2, axis=-1) + np.sum(np.abs(cs) ** 2, axis=(0, 1, 3)))
-            c0, cs = c0 / nz[:, None], cs / nz[None, None, :, None]
-        z0[idx], zs[:, :, idx] = c0, cs
+    # left eigenvectors: inverse iteration on T^H with the factors of each
+    # exponent's last step (lam moved by a rounding-level step since, so the
+    # other eigenvectors are damped by that step over their distance)
+    c0, cs = y0.conj(), ys.conj()
+    for _ in range(LEFT_STEPS):
+        c0, cs = chain.solve_adjoint(fin_f, c0, cs)
+        nz = np.sqrt(np.sum(np.abs(c0) ** 2, axis=-1) + np.sum(np.abs(cs) ** 2, axis=(0, 1, 3)))
+        c0, cs = c0 / nz[:, None], cs / nz[None, None, :, None]
+    z0, zs = c0, cs
     Q, Z = _join(y0, ys, N), _join(z0, zs, N)
     V, W = _first_order_vectors(chain, N, lam, Q, Z)
     finite = np.all(np.isfinite(V.reshape(-1, m)), axis=0) & np.all(np.isfinite(W.reshape(-1, m)), axis=0)
     return StructuredSolution(lam, V, W, Q, Z, done & finite & np.isfinite(lam), remainder, it)
-
-
-def _groups(facs):
-    """Exponents grouped by the factor batch they were finished with."""
-    groups = {}
-    for i, (f, pos) in enumerate(facs):
-        groups.setdefault(id(f), (f, []))[1].append((i, pos))
-    return groups.values()
-
-
-def _take(f, pos):
-    """The batch members ``pos`` of factors ``f``."""
-    out = {"N": f["N"]}
-    for key, val in f.items():
-        if key == "N":
-            continue
-        out[key] = val[pos] if key in ("S", "d00") else val[:, :, pos]
-    return out
 
 
 def _first_order_vectors(chain: Chain, N: int, lam, Q, Z):
