@@ -14,6 +14,8 @@ Cases (issue 10's targets, printed with a met / not met line each):
   coefficient frequency is shown too);
 * the driveline (5 deg offset, c_d = 0.004) at the demo's five speeds, cold,
   and warm along a speed sweep (steps of 1%);
+* a 40 x 6 sweep of the paper's Fig. 4(d) chart (the work of charts and
+  tracers), cold and warm-started along rows, against the dense path;
 * the Mathieu 40 x 40 Ince-Strutt grid (q 0.5-5, a -2..10) as a sweep (each
   point warm-started from its row neighbour), with the wrong verdicts
   against scipy's ``mathieu_a`` / ``mathieu_b``, and the Koopman-Hill
@@ -124,6 +126,36 @@ def driveline(repeat):
           f"warm under 2 ms at {sum(warm_ok)} of {len(SPEEDS)} ({verdict(all(warm_ok))})\n")
 
 
+def chart_sweep(nx, ny):
+    print(f"## Fig. 4(d) chart as a sweep: {nx} x {ny} points, f0 0.05-4, offset 0-10 deg, c_d = 0.004, tol 1e-8\n")
+    from hill.chart import driveline_factory
+
+    fac = driveline_factory(hill.Driveline(c_d=0.004), x="f0", y="offset_deg")
+    F, Y = np.linspace(0.05, 4.0, nx), np.linspace(0.0, 10.0, ny)
+    systems = [[fac(f, y) for f in F] for y in Y]  # built once: the model is not what is timed
+    out = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", hill.ConvergenceWarning)
+        for solver, warm in (("dense", False), ("auto", False), ("auto", True)):
+            t = time.perf_counter()
+            stable, final = [], {}
+            for row in systems:
+                prev = None
+                for s in row:
+                    r = hill.analyze(s, tol=1e-8, solver=solver, guess=prev if warm else None)
+                    prev = r if r.converged else None
+                    stable.append(r.stable)
+                    final[r.info["eigensolvers"][-1]] = final.get(r.info["eigensolvers"][-1], 0) + 1
+            out[(solver, warm)] = ((time.perf_counter() - t) / (nx * ny), np.array(stable), final)
+    base, vd, _ = out[("dense", False)]
+    print("| solver | per point | ratio to dense | verdicts differing from dense | last level solved by |")
+    print("| --- | --- | --- | --- | --- |")
+    for (solver, warm), (t, v, final) in out.items():
+        name = "dense" if solver == "dense" else ("structured, warm along rows" if warm else "structured, cold")
+        print(f"| {name} | {t * 1e3:.2f} ms | {base / t:.1f}x | {(v != vd).sum()} | {final} |")
+    print()
+
+
 def exact_stable(q, a):
     """Ince-Strutt verdict from scipy: stable bands (a_m, b_m+1)."""
     return any(mathieu_a(m, q) < a < mathieu_b(m + 1, q) for m in range(8))
@@ -184,6 +216,7 @@ def main():
     limit_blas_threads(1)  # one evaluation per core, as in sweeps
     nine_dof(args.repeat, args.seed)
     driveline(args.repeat)
+    chart_sweep(40, 6)
     mathieu_grid(args.grid)
 
 

@@ -75,6 +75,15 @@ SELF_CONJUGATE_BAND = 0.05
 #: against 3.5-8 ms).
 STRUCTURED_MIN_STATE = 4
 
+#: A cold start (no ``guess``) solves its first truncation densely, and so
+#: takes its classes from the centroid-window rule, when that Hill matrix
+#: has at most this many rows; larger ones start from the mean system's
+#: eigenpairs.  Measured (benchmarks/bench_core.py): at 90 rows (9 DOF,
+#: N = 2) the dense level costs what a Newton run from the mean system costs
+#: when that succeeds, and a third of the mean-system starts on the Fig. 4(d)
+#: chart end in a collision that the dense level then has to settle anyway.
+COLD_DENSE_MAX_ROWS = 200
+
 #: Rounds of start repair (a non-central copy moved to the centre, a
 #: duplicated class sent to another root) before the dense path decides.
 REPAIR_ROUNDS = 1
@@ -604,7 +613,9 @@ def analyze(
     chain = None
     if H == 1 and (solver == "structured" or (solver == "auto" and s >= STRUCTURED_MIN_STATE)):
         chain = Chain(system)
-        if start is None:
+        N_first = harmonics if harmonics is not None else (guess or max(MIN_HARMONICS, 2 * H))
+        if start is None and s * (2 * N_first + 1) > COLD_DENSE_MAX_ROWS:
+            # too large for a dense first level: start from the mean system
             t0 = time.perf_counter()
             start = mean_start(system)
             _tick(timings, "start", t0)

@@ -53,7 +53,7 @@ __all__ = ["Chain", "StructuredSolution", "fit_harmonics", "mean_start", "null_v
 #: (the caller then falls back to the dense path).  From a neighbouring
 #: point or level the iteration converges in 2-3 steps, from the mean system
 #: at a few per cent modulation in 4-6.
-MAX_ITERATIONS = 12
+MAX_ITERATIONS = 8
 
 #: An exponent has converged when its Newton step is below this many machine
 #: epsilons times the pencil scale ``|lam| + N omega + 1`` (the rounding level
