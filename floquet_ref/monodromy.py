@@ -125,15 +125,38 @@ def monodromy(system, method="dop853", rtol=1e-12, atol=1e-14, steps=None, t0=0.
         If ``system`` is not a :class:`hill.PeriodicSystem`.
     ValueError
         On an unknown method, non-positive ``rtol`` or ``atol``, an ``rtol``
-        below ``100 eps``, ``steps`` not a positive integer, or a non-finite
-        ``t0``.
+        below ``100 eps``, ``steps`` not a positive integer, a non-finite
+        ``t0``, or a period more than :data:`MAX_PERIOD_WORK` times the
+        fastest time scale of the system.
     RuntimeError
         If the DOP853 integration fails.
     """
     integrator = _integrator(system, method, rtol, atol, steps)
     t0 = _check_t0(t0)
+    _check_work(system)
     run = integrator.propagate(StateMatrix(system), t0, system.period, system.bandwidth)
     return run.matrix
+
+
+#: Largest period accepted, in units of the fastest time scale ``1 / |A(t)|``:
+#: an explicit integrator needs at least a few steps per unit, so a million
+#: units are already minutes of DOP853 on a 9-DOF system, and more would not
+#: finish in any useful time.
+MAX_PERIOD_WORK = 1e6
+
+
+def _check_work(system) -> None:
+    """Refuse a period that no time integration can cover (``T |A|`` too large)."""
+    T = system.period
+    samples = np.linspace(0.0, T, 17)[:-1]
+    with np.errstate(all="ignore"):
+        rate = max(float(np.abs(system.state_matrix(t)).sum(axis=0).max()) for t in samples)
+    work = T * rate
+    if not work <= MAX_PERIOD_WORK:  # also NaN
+        raise ValueError(
+            f"the period {T:.3g} is {work:.3g} times the fastest time scale of the system "
+            f"(more than {MAX_PERIOD_WORK:g}): a time integration over it would not finish"
+        )
 
 
 def analyze(
@@ -221,6 +244,7 @@ def analyze(
     reports.
     """
     start = time.perf_counter()
+    _check_work(system)
     integrator = _integrator(system, method, rtol, atol, steps)
     tol = _check_positive(tol, "tol")
     t0 = _check_t0(t0)

@@ -54,7 +54,15 @@ EXIT_USER_ERROR = 1
 
 # ------------------------------------------------------------------ parser
 class _Parser(argparse.ArgumentParser):
-    """argparse with one-line errors (no usage dump)."""
+    """argparse with one-line errors (no usage dump) and no abbreviated options.
+
+    ``allow_abbrev=False``: ``--x 0.04`` would otherwise be read as
+    ``--xi-v 0.04`` without a word.
+    """
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("allow_abbrev", False)
+        super().__init__(*args, **kwargs)
 
     def error(self, message):  # noqa: D401 - argparse hook
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
@@ -349,6 +357,37 @@ def _check_common(args) -> None:
     for name in ("harmonics", "steps", "jobs", "k_max", "points"):
         if getattr(args, name, None) is not None:
             _positive(getattr(args, name), option(name), integer=True)
+    if getattr(args, "harmonics", None) is not None and args.harmonics > MAX_CLI_HARMONICS:
+        raise CliError(f"--harmonics {args.harmonics} is more than {MAX_CLI_HARMONICS}: the Hill matrix "
+                       f"would need about {_hill_bytes(args.harmonics) / 1e9:.3g} GB per point")
+    if getattr(args, "out", None) is not None and args.command in ("chart", "trace", "campbell", "table", "figures"):
+        _check_output(args.out, folder=args.command == "figures")
+
+
+#: Largest ``--harmonics`` accepted: a 9-DOF Hill matrix of 2 * 18 (2N + 1)
+#: rows at N = 500 takes 1.3 GB and minutes per dense eigensolve.
+MAX_CLI_HARMONICS = 500
+
+
+def _hill_bytes(N: int, state: int = 18) -> float:
+    """Memory of one dense complex Hill matrix of a 9-DOF system (16 bytes an entry)."""
+    return 16.0 * (state * (2 * N + 1)) ** 2
+
+
+def _check_output(path: str, folder: bool = False) -> None:
+    """Refuse an output path that cannot be written, before any work is done."""
+    if not path or not os.path.basename(os.path.normpath(path)) or path.endswith(os.sep) and not folder:
+        raise CliError(f"--out {path!r} is not a file name")
+    target = os.path.abspath(path if folder else os.path.dirname(os.path.abspath(path)))
+    probe = target
+    while not os.path.exists(probe):
+        probe = os.path.dirname(probe)
+    if not os.path.isdir(probe):
+        raise CliError(f"--out {path!r}: {probe} is a file, not a folder")
+    if folder and os.path.exists(target) and not os.path.isdir(target):
+        raise CliError(f"--out {path!r} is a file, not a folder")
+    if not os.access(probe, os.W_OK):
+        raise CliError(f"--out {path!r}: {probe} is not writable")
 
 
 def _analyzer_options(args, method: str) -> dict:
@@ -691,7 +730,7 @@ def _run_trace(args, out) -> int:
     rows_kw = {}
     if args.algorithm == "rows":
         rows_kw = {"algorithm": "rows", "rows": tuple(args.rows or (ROW_SCAN_ROWS, ROW_SUBROWS)),
-                   "columns": args.columns or ROW_COLUMNS}
+                   "columns": ROW_COLUMNS if args.columns is None else args.columns}
         if rows_kw["rows"][0] < 2 or rows_kw["rows"][1] < 0 or rows_kw["columns"] < 2:
             raise CliError(f"--rows needs SCAN >= 2 and BETWEEN >= 0, --columns >= 2; got "
                             f"{rows_kw['rows']} and {rows_kw['columns']}")
@@ -906,16 +945,28 @@ def main(argv=None, out=None) -> int:
         with contextlib.suppress(OSError):
             sys.stdout = open(os.devnull, "w")
         return 0
-    except (CliError, ValueError, OSError) as exc:
-        if isinstance(exc, OSError) and exc.filename is not None:
-            text = f"{exc.strerror or type(exc).__name__}: {exc.filename}"
-        else:
-            text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        print(f"hill {command}: error: {text}", file=sys.stderr)
-        return EXIT_USER_ERROR
     except KeyboardInterrupt:
-        print(f"hill {command}: interrupted", file=sys.stderr)
+        cache = getattr(args, "cache", None)
+        where = f"; finished chunks are in {cache}, run the same command again to resume" if cache else ""
+        print(f"hill {command}: interrupted{where}", file=sys.stderr)
         return 130
+    except Exception as exc:  # every failure is one line, whatever it is
+        print(f"hill {command}: error: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_USER_ERROR
+
+
+def _one_line(exc: BaseException) -> str:
+    """A readable one-line description of an exception."""
+    if isinstance(exc, OSError) and exc.filename is not None:
+        return f"{exc.strerror or type(exc).__name__}: {exc.filename}"
+    if isinstance(exc, MemoryError):
+        return "not enough memory for this job (fewer points or harmonics?)"
+    if isinstance(exc, RecursionError):
+        return "input nested too deeply"
+    text = str(exc).splitlines()[0] if str(exc) else ""
+    if isinstance(exc, (CliError, ValueError)):
+        return text or type(exc).__name__
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
 
 if __name__ == "__main__":

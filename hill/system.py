@@ -255,13 +255,9 @@ class PeriodicSystem:
 
     @staticmethod
     def _check_omega(omega) -> float:
-        try:
-            value = float(omega)
-        except (TypeError, ValueError):
-            raise ValueError(f"omega must be a positive number, got {omega!r}") from None
-        if not np.isfinite(value) or value <= 0:
-            raise ValueError(f"omega must be a positive finite number, got {omega!r}")
-        return value
+        from ._checks import real_number
+
+        return real_number(omega, "omega", positive=True)
 
     def _check_mass(self) -> None:
         Mc = self.coefficients["M"]

@@ -85,14 +85,10 @@ class ValidityWarning(UserWarning):
 
 
 def _check_f0(f0) -> float:
-    """Validate a shaft speed: a positive finite number."""
-    try:
-        value = float(f0)
-    except (TypeError, ValueError):
-        raise ValueError(f"f0 must be a positive number, got {f0!r}") from None
-    if not math.isfinite(value) or value <= 0.0:
-        raise ValueError(f"f0 must be a positive finite number, got {f0!r}")
-    return value
+    """Validate a shaft speed: a positive finite real number (not a bool, not complex)."""
+    from .._checks import real_number
+
+    return real_number(f0, "f0", positive=True)
 
 
 # --------------------------------------------------------------------------
@@ -755,11 +751,15 @@ class Driveline:
         """
         f0 = _check_f0(f0)
         coef = {}
-        for name in ("M", "C", "K"):
-            parts = [
-                self._combine(self._grouped[(name, key)].items(), f0) for key in (0, "c", "s")
-            ]
-            coef[name] = {0: parts[0], 1: (parts[1], parts[2])}
+        try:
+            with np.errstate(over="raise", invalid="raise"):
+                for name in ("M", "C", "K"):
+                    parts = [
+                        self._combine(self._grouped[(name, key)].items(), f0) for key in (0, "c", "s")
+                    ]
+                    coef[name] = {0: parts[0], 1: (parts[1], parts[2])}
+        except (OverflowError, FloatingPointError):
+            raise ValueError(f"f0 = {f0!r} is too large: the driveline's coefficients overflow") from None
         return PeriodicSystem.from_fourier(2.0 * f0, coef["M"], coef["C"], coef["K"])
 
     def nominal_matrices(self, f0: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
