@@ -244,8 +244,8 @@ def analyze(
     reports.
     """
     start = time.perf_counter()
-    _check_work(system)
     integrator = _integrator(system, method, rtol, atol, steps)
+    _check_work(system)
     tol = _check_positive(tol, "tol")
     t0 = _check_t0(t0)
     A = StateMatrix(system)
