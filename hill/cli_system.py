@@ -41,6 +41,11 @@ __all__ = ["SystemSpec", "EntryPath", "load_system_file", "parse_entry_path", "F
 #: Coefficient names of each order.
 ORDER_COEFFICIENTS = {2: ("M", "C", "K"), 1: ("A",)}
 
+#: Highest harmonic a system file may give: a coefficient harmonic h needs
+#: a truncation of at least h harmonics, and past a few hundred the Hill
+#: matrix of even one degree of freedom no longer fits an eigensolver.
+MAX_FILE_HARMONIC = 1000
+
 #: Top-level keys a system file may hold besides the coefficients.
 OTHER_KEYS = ("omega", "name", "description")
 
@@ -179,8 +184,15 @@ def _parse(data, source: str) -> SystemSpec:
             continue
         if not value:
             raise ValueError(f"{source}: {coef} is empty")
+        seen: dict = {}
         for key, item in value.items():
             h = _harmonic(key, f"{source}: {coef}")
+            if h in seen:
+                raise ValueError(f"{source}: {coef} has harmonic {h} twice (keys {seen[h]!r} and {key!r})")
+            seen[h] = key
+            if h > MAX_FILE_HARMONIC:
+                raise ValueError(f"{source}: {coef} harmonic {h} is above {MAX_FILE_HARMONIC}, "
+                                 "more than any truncation could resolve")
             where = f"{source}: {coef}.{h}"
             if h == 0:
                 if isinstance(item, Mapping):

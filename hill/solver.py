@@ -22,6 +22,10 @@ __all__ = ["analyze", "DEFAULT_MAX_SIZE"]
 #: 2-core machine, beyond any interactive use.
 DEFAULT_MAX_SIZE = 2400
 
+#: Largest Hill matrix (rows) accepted even with an explicit ``harmonics``:
+#: 20000 complex rows take 6.4 GB, a dense eigen-decomposition of them hours.
+MAX_ROWS = 20000
+
 #: Two successive truncations are consistent when their corrected exponents
 #: differ by at most this factor times the sum of their error estimates.
 #: The estimate |dlam| measured against the converged answer tracks the true
@@ -56,6 +60,10 @@ PERTURBATIVE_FRACTION = 0.5
 STALL_LEVELS = 2
 STALL_RATIO = 0.5
 STALL_MIN_CHANGE = 1e-2
+
+#: ... unless the eigenvectors' edge decay ratio still falls by this factor
+#: a level (see :func:`_still_resolving`).
+STALL_DECAY_FALL = 0.5
 
 #: Smallest truncation tried first by the adaptive scheme.
 MIN_HARMONICS = 2
@@ -437,6 +445,21 @@ def _stalled(history, omega: float) -> bool:
     return all(c > max(STALL_RATIO * best, STALL_MIN_CHANGE * omega) for c in changes[-STALL_LEVELS:])
 
 
+def _still_resolving(runs) -> bool:
+    """Is the truncation still resolving the eigenvectors (their edge decay falling fast)?
+
+    The changes between levels of a system whose modulation spreads the
+    eigenvectors over more harmonics than the first levels hold grow at
+    first (x'' + 0.01 x' + 40000 (1 + 0.1 cos t) x = 0: changes 2e-3, 2e-2,
+    7e-2 at N = 3, 6, 12, then 1e-9 at N = 20) while the ratio of the edge
+    harmonic's energy to the next one falls (6.2, 2.8, 0.7, 0.18); a
+    nearly singular mass, which no truncation resolves, has that ratio
+    rising instead (0.07 ... 0.24).  No stall is declared while it falls by
+    at least ``STALL_DECAY_FALL`` a level.
+    """
+    return len(runs) >= 2 and runs[-1]["decay"] < STALL_DECAY_FALL * runs[-2]["decay"]
+
+
 def _consistent(prev, cur, change: float, tol: float) -> bool:
     """Did the coarser level's estimate account for the change to this one?
 
@@ -529,8 +552,9 @@ def analyze(
         Absolute tolerance on the exponents (units of ``omega``), default
         1e-10.
     max_harmonics : int, optional
-        Largest truncation the adaptive scheme may use; default: the largest
-        whose Hill matrix has at most :data:`DEFAULT_MAX_SIZE` rows.
+        Largest truncation the adaptive scheme may use, the first one
+        included; default: the largest whose Hill matrix has at most
+        :data:`DEFAULT_MAX_SIZE` rows.
     guess : int or FloquetResult, optional
         A warm start.  A ``FloquetResult`` of this function for a nearby
         system (a neighbouring point of a sweep or root search) gives its
@@ -589,9 +613,18 @@ def analyze(
     s = system.state_dim
     H = system.bandwidth
     if max_harmonics is None:
-        max_harmonics = max(MIN_HARMONICS + H, (DEFAULT_MAX_SIZE // s - 1) // 2)
+        max_harmonics = max(MIN_HARMONICS, (DEFAULT_MAX_SIZE // s - 1) // 2)
     elif isinstance(max_harmonics, bool) or not isinstance(max_harmonics, (int, np.integer)) or max_harmonics < 1:
         raise ValueError(f"max_harmonics must be a positive integer, got {max_harmonics!r}")
+    max_harmonics = int(max_harmonics)
+    N_start = min(max(MIN_HARMONICS, 2 * H), max_harmonics)  # every truncation within max_harmonics
+    if harmonics is not None and not isinstance(harmonics, bool) and isinstance(harmonics, (int, np.integer)):
+        rows = s * (2 * int(harmonics) + 1)
+        if rows > MAX_ROWS:
+            raise ValueError(
+                f"harmonics={harmonics} makes a Hill matrix of {rows} rows ({16e-9 * rows**2:.3g} GB), "
+                f"more than the {MAX_ROWS} rows any eigensolver here can take"
+            )
 
     start = None
     if isinstance(guess, FloquetResult):
@@ -613,7 +646,7 @@ def analyze(
     chain = None
     if H == 1 and (solver == "structured" or (solver == "auto" and s >= STRUCTURED_MIN_STATE)):
         chain = Chain(system)
-        N_first = harmonics if harmonics is not None else (guess or max(MIN_HARMONICS, 2 * H))
+        N_first = harmonics if harmonics is not None else (guess or N_start)
         if start is None and s * (2 * N_first + 1) > COLD_DENSE_MAX_ROWS:
             # too large for a dense first level: start from the mean system
             t0 = time.perf_counter()
@@ -633,7 +666,7 @@ def analyze(
         runs = [_solve(system, 1, timings=timings)]
         consistent = True
     else:
-        runs = [level(max(MIN_HARMONICS, 2 * H) if guess is None else guess, start)]
+        runs = [level(N_start if guess is None else guess, start)]
         consistent = False
         if guess is not None and _single_level_ok(runs[0], system, tol):
             consistent = accepted_single = True
@@ -654,7 +687,7 @@ def analyze(
                 and _liouville_ok(runs[-1], system, tol)
             ):
                 break
-            if _stalled(history, omega):
+            if _stalled(history, omega) and not _still_resolving(runs):
                 stalled = True
                 break
     final = runs[-1]

@@ -29,9 +29,13 @@ __all__ = ["PeriodicSystem", "companion_matrix"]
 #: half of their digits, so results would not be trustworthy.
 MAX_MASS_CONDITION = 1e8
 
-#: Samples per highest harmonic used to check that M(t) is nonsingular over a
-#: period (at least 16 samples are always used).
+#: Samples per highest harmonic used first to check that M(t) is nonsingular
+#: over a period (at least 16 samples); doubled while the bounds between the
+#: samples do not decide (see ``PeriodicSystem._check_mass``) ...
 MASS_SAMPLES_PER_HARMONIC = 8
+
+#: ... up to this many samples.
+MASS_MAX_SAMPLES = 1 << 16
 
 
 def _as_matrix(value, name: str, key) -> np.ndarray:
@@ -260,19 +264,49 @@ class PeriodicSystem:
         return real_number(omega, "omega", positive=True)
 
     def _check_mass(self) -> None:
+        """Certify ``cond M(t) <= MAX_MASS_CONDITION`` over the whole period.
+
+        On samples ``t_i`` with spacing ``dt``, ``sigma_min(M(t)) >=
+        sigma_min(M(t_i)) - L dt / 2`` for every ``t`` (singular values move
+        by at most the change of the matrix), with ``L = omega sum |h|
+        |M_h|_2`` bounding ``|M'(t)|``; likewise ``sigma_max <= max
+        sigma_max(M(t_i)) + L dt / 2``.  The samples are doubled until these
+        bounds certify the limit or show it broken at a sample, up to
+        ``MASS_MAX_SAMPLES``; a mass that stays undecided is refused as
+        possibly singular.  (A check of the condition number at the samples
+        alone misses a mass singular between them, and a 1 x 1 mass always
+        has condition 1.)
+        """
         Mc = self.coefficients["M"]
         H = (Mc.shape[0] - 1) // 2
+        h = np.arange(-H, H + 1)
+        L = self.omega * float(sum(abs(k) * np.linalg.norm(Mc[k + H], 2) for k in h if k))
         samples = max(16, MASS_SAMPLES_PER_HARMONIC * (H + 1)) if H else 1
-        ts = np.arange(samples) * self.period / samples
-        with np.errstate(all="ignore"):
-            conds = np.linalg.cond(_evaluate_many(Mc, self.omega, ts))
-        bad = np.flatnonzero(~np.isfinite(conds) | (conds > MAX_MASS_CONDITION))
-        if bad.size:
-            t, cond = ts[bad[0]], conds[bad[0]]
-            raise ValueError(
-                f"M(t) is singular or nearly so at t = {t:.6g} "
-                f"(condition number {cond:.3g} > {MAX_MASS_CONDITION:.0e})"
-            )
+        while True:
+            ts = np.arange(samples) * self.period / samples
+            with np.errstate(all="ignore"):
+                sv = np.linalg.svd(_evaluate_many(Mc, self.omega, ts), compute_uv=False)
+            smax, smin = sv[:, 0], sv[:, -1]
+            with np.errstate(all="ignore"):
+                cond = smax / smin
+            bad = np.flatnonzero(~np.isfinite(cond) | (cond > MAX_MASS_CONDITION))
+            if bad.size:
+                t = ts[bad[0]]
+                raise ValueError(
+                    f"M(t) is singular or nearly so at t = {t:.6g} "
+                    f"(condition number {cond[bad[0]]:.3g} > {MAX_MASS_CONDITION:.0e})"
+                )
+            slack = 0.5 * L * self.period / samples
+            lower, upper = smin.min() - slack, smax.max() + slack
+            if lower > 0 and upper / lower <= MAX_MASS_CONDITION:
+                return
+            if samples >= MASS_MAX_SAMPLES:
+                raise ValueError(
+                    f"M(t) may be singular between its samples: over the period its smallest singular "
+                    f"value is only bounded below by {lower:.3g} (largest {upper:.3g}); "
+                    f"condition not certified below {MAX_MASS_CONDITION:.0e}"
+                )
+            samples *= 2
 
     # ------------------------------------------------------------- properties
     @property
