@@ -25,6 +25,7 @@ import io
 import json
 import math
 import os
+import signal
 import sys
 import textwrap
 import time
@@ -927,6 +928,7 @@ def main(argv=None, out=None) -> int:
         print(f"hill {command}: error: unknown {word} {extra[0]!r} (see hill {command} --help)",
               file=sys.stderr)
         return 2
+    previous = _terminate_as_interrupt()
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
@@ -953,6 +955,24 @@ def main(argv=None, out=None) -> int:
     except Exception as exc:  # every failure is one line, whatever it is
         print(f"hill {command}: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_USER_ERROR
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _terminate_as_interrupt():
+    """While a command runs, SIGTERM interrupts it like Ctrl-C (workers stopped, cache kept).
+
+    Returns the previous handler (None where signals cannot be set, e.g. off
+    the main thread).
+    """
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+
+    try:
+        return signal.signal(signal.SIGTERM, handler)
+    except (ValueError, OSError):
+        return None
 
 
 def _one_line(exc: BaseException) -> str:

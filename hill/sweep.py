@@ -15,6 +15,7 @@ tolerance is *failed*: its reason is kept, and it is never stable.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -59,9 +60,12 @@ MAX_REASON = 300
 #: worker processes costs more than it saves.
 MIN_POINTS_FOR_POOL = 8
 
-#: Target number of chunks per worker (more chunks: finer resume and better
-#: load balance; fewer: less overhead per chunk).
-CHUNKS_PER_WORKER = 8
+#: Target number of chunks of a sweep (more chunks: finer resume and better
+#: load balance; fewer: less overhead per chunk): 8 per worker on an
+#: 8-core machine, independent of the worker count so that the chunking,
+#: and with it a resumable cache and every warm start inside a chunk, is
+#: the same on any machine.
+TARGET_CHUNKS = 64
 
 #: Largest chunk, in points, so that a killed sweep loses little work.
 MAX_CHUNK = 64
@@ -73,7 +77,7 @@ PROGRESS_DELAY = 2.0
 PROGRESS_INTERVAL = 0.5
 
 #: Version of the cache layout; a cache written by another layout is refused.
-CACHE_VERSION = 1
+CACHE_VERSION = 2
 
 
 # ----------------------------------------------------------------- analyzers
@@ -232,6 +236,24 @@ def default_workers() -> int:
     return os.cpu_count() or 1
 
 
+def _die_with_parent() -> None:
+    """Pool worker initializer: ask Linux to kill this worker when its parent dies.
+
+    ``prctl(PR_SET_PDEATHSIG, SIGKILL)``: a sweep whose process is SIGKILLed
+    leaves no worker behind.  A no-op where prctl is not available.
+    """
+    try:
+        import ctypes
+        import signal
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)  # 1 = PR_SET_PDEATHSIG
+    except Exception:  # not Linux: nothing to do
+        return
+    if os.getppid() == 1:  # the parent died before prctl took effect
+        os._exit(1)
+
+
 def _run_chunk(factory, points, method, tol, options, parent_pid):
     """Worker task: evaluate a chunk of points; returns (records, reasons).
 
@@ -301,39 +323,51 @@ def _atomic_save(path: str, **arrays) -> None:
         raise
 
 
+class CacheWarning(UserWarning):
+    """A sweep cache held something it could not use; that part is recomputed."""
+
+
 class ChunkCache:
-    """A directory of finished chunks of one sweep.
+    """A directory of finished chunks of one sweep, each proving what it holds.
+
+    Every chunk file records the sweep key, its chunk index and its point
+    range, and is checked against them on loading; a chunk that does not
+    load (truncated, corrupted), or belongs to another sweep or another
+    place in this one, is deleted and recomputed, with a
+    :class:`CacheWarning` naming the file.  So is everything under a missing
+    or foreign manifest: a cache can cost time, never hand back another
+    sweep's numbers.  Writes are atomic (a temporary file, then a rename).
 
     Parameters
     ----------
     directory : str or os.PathLike
         Created if missing.
     key : str
-        :func:`sweep_key` of the sweep; a directory holding another sweep's
-        chunks is refused.  One sweep at a time may use a directory: stale
-        temporary files (of a killed writer) are removed on opening.
-
-    Raises
-    ------
-    ValueError
-        If the directory belongs to a different sweep.
+        :func:`sweep_key` of the sweep.  One sweep at a time may use a
+        directory: stale temporary files (of a killed writer) are removed on
+        opening.
     """
 
     MANIFEST = "sweep.json"
 
     def __init__(self, directory, key: str):
         self.directory = os.fspath(directory)
+        if os.path.exists(self.directory) and not os.path.isdir(self.directory):
+            raise ValueError(f"cache {self.directory!r} is a file, not a directory")
         os.makedirs(self.directory, exist_ok=True)
         manifest = os.path.join(self.directory, self.MANIFEST)
+        old = None
         if os.path.exists(manifest):
-            with open(manifest) as fh:
-                old = json.load(fh)
-            if old.get("key") != key:
-                raise ValueError(
-                    f"cache directory {self.directory!r} holds a different sweep "
-                    "(other factory, points, method or settings); use an empty directory"
-                )
-        else:
+            try:
+                with open(manifest) as fh:
+                    old = json.load(fh)
+            except (OSError, ValueError):
+                old = None
+        if not isinstance(old, dict) or old.get("key") != key:
+            if os.path.exists(manifest) or any(n.startswith("chunk-") for n in os.listdir(self.directory)):
+                what = "belongs to another sweep" if isinstance(old, dict) else "is missing or unreadable"
+                warnings.warn(f"cache {manifest}: the manifest {what}; its chunks are checked one by one "
+                              "and recomputed where they do not match", CacheWarning, stacklevel=3)
             fd, tmp = tempfile.mkstemp(dir=self.directory, prefix=".tmp-")
             with os.fdopen(fd, "w") as fh:
                 json.dump({"key": key, "version": CACHE_VERSION}, fh)
@@ -351,21 +385,49 @@ class ChunkCache:
     def _path(self, index: int) -> str:
         return os.path.join(self.directory, f"chunk-{index:06d}.npz")
 
-    def load(self, index: int):
-        """Records and reasons of a finished chunk, or None."""
+    def load(self, index: int, start: int, stop: int):
+        """Records and reasons of chunk ``index`` (points ``start:stop``), or None.
+
+        None when the chunk is not there, or is there but unusable (then it is
+        deleted, with a :class:`CacheWarning`).
+        """
         path = self._path(index)
         if not os.path.exists(path):
             return None
-        with np.load(path, allow_pickle=False) as data:
-            columns = [data[name] for name in RECORD_FIELDS]
-            reasons = [str(r) for r in data["reasons"]]
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                meta = (str(data["key"]), int(data["index"]), int(data["start"]), int(data["stop"]))
+                if meta != (self.key, index, start, stop):
+                    raise _Foreign(meta)
+                columns = [data[name] for name in RECORD_FIELDS]
+                reasons = [str(r) for r in data["reasons"]]
+            if any(len(c) != stop - start for c in columns) or len(reasons) != stop - start:
+                raise ValueError("wrong length")
+        except _Foreign:
+            self._discard(path, "belongs to another sweep or another range of points")
+            return None
+        except Exception as exc:  # a damaged file: zip, CRC, EOF, missing field, ...
+            self._discard(path, f"cannot be read ({type(exc).__name__})")
+            return None
         records = [tuple(c[i].item() for c in columns) for i in range(len(reasons))]
         return records, reasons
 
-    def store(self, index: int, records, reasons) -> None:
-        """Write one finished chunk atomically."""
+    def _discard(self, path: str, why: str) -> None:
+        warnings.warn(f"cache {path} {why}; recomputing it", CacheWarning, stacklevel=4)
+        try:
+            os.unlink(path)
+        except OSError:
+            pass
+
+    def store(self, index: int, start: int, stop: int, records, reasons) -> None:
+        """Write chunk ``index`` (points ``start:stop``) atomically, with its key and range."""
         columns = _columns(records)
-        _atomic_save(self._path(index), reasons=np.array(reasons, dtype=str), **columns)
+        _atomic_save(self._path(index), reasons=np.array(reasons, dtype=str), key=np.array(self.key),
+                     index=np.array(index), start=np.array(start), stop=np.array(stop), **columns)
+
+
+class _Foreign(Exception):
+    """A chunk file of another sweep or range."""
 
 
 _DTYPES = dict(growth=float, stable=bool, crossing=np.int8, theta=float, error=float,
@@ -447,9 +509,13 @@ class SweepOutcome:
     timings: dict
 
 
-def choose_chunk_size(n_points: int, workers: int) -> int:
-    """Chunk size giving about :data:`CHUNKS_PER_WORKER` chunks per worker."""
-    return int(max(1, min(MAX_CHUNK, -(-n_points // (CHUNKS_PER_WORKER * max(workers, 1))))))
+def choose_chunk_size(n_points: int, workers: int | None = None) -> int:
+    """Chunk size giving about :data:`TARGET_CHUNKS` chunks, at most :data:`MAX_CHUNK` points.
+
+    It depends on the number of points only (``workers`` is ignored), so that
+    a cache written with one worker count resumes with any other.
+    """
+    return int(max(1, min(MAX_CHUNK, -(-n_points // TARGET_CHUNKS))))
 
 
 def run_points(
@@ -486,8 +552,8 @@ def run_points(
         Report progress on stderr for sweeps longer than
         :data:`PROGRESS_DELAY` seconds.
     chunk_size : int, optional
-        Points per chunk; default :func:`choose_chunk_size`.  Part of the
-        cache key.
+        Points per chunk; default :func:`choose_chunk_size` (a function of
+        the number of points only).  Part of the cache key.
     label : str
         Prefix of the progress line.
 
@@ -505,18 +571,18 @@ def run_points(
     else:
         workers = getattr(executor, "_max_workers", None) or default_workers()
     if chunk_size is None:
-        chunk_size = choose_chunk_size(m, workers)
-    chunk_size = int(chunk_size)
-    if chunk_size < 1:
+        chunk_size = choose_chunk_size(m)
+    if isinstance(chunk_size, bool) or not isinstance(chunk_size, (int, np.integer)) or chunk_size < 1:
         raise ValueError(f"chunk_size must be a positive integer, got {chunk_size!r}")
+    chunk_size = int(chunk_size)
     bounds = [(i, min(i + chunk_size, m)) for i in range(0, m, chunk_size)]
     store = ChunkCache(cache, sweep_key(factory, pts, method, tol, options, chunk_size)) if cache else None
 
     t0 = time.perf_counter()
     results: dict[int, tuple] = {}
     if store is not None:
-        for c in range(len(bounds)):
-            loaded = store.load(c)
+        for c, (lo, hi) in enumerate(bounds):
+            loaded = store.load(c, lo, hi)
             if loaded is not None:
                 results[c] = loaded
     from_cache = len(results)
@@ -526,7 +592,9 @@ def run_points(
 
     if pending:
         if own_executor:
-            executor = SerialExecutor() if workers == 1 else ProcessPoolExecutor(max_workers=workers)
+            executor = (SerialExecutor() if workers == 1
+                        else ProcessPoolExecutor(max_workers=workers, initializer=_die_with_parent))
+        interrupted = False
         try:
             parent = os.getpid()
             futures = {
@@ -538,12 +606,20 @@ def run_points(
                 c = futures[future]
                 records, reasons = future.result()
                 if store is not None:
-                    store.store(c, records, reasons)
+                    store.store(c, bounds[c][0], bounds[c][1], records, reasons)
                 results[c] = (records, reasons)
                 bar.update(len(records))
+        except BaseException:
+            interrupted = True
+            raise
         finally:
             if own_executor:
-                executor.shutdown(wait=True, cancel_futures=True)
+                if interrupted:
+                    # killed or interrupted: stop the workers now, not after their chunk
+                    for proc in list(getattr(executor, "_processes", {}).values()):
+                        with contextlib.suppress(Exception):
+                            proc.terminate()
+                executor.shutdown(wait=not interrupted, cancel_futures=True)
     bar.close()
     records = [r for c in range(len(bounds)) for r in results[c][0]]
     reasons = [r for c in range(len(bounds)) for r in results[c][1]]

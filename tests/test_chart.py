@@ -2,11 +2,13 @@
 
 import os
 import pickle
+import shutil
 import signal
 import subprocess
 import sys
 import textwrap
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -189,12 +191,135 @@ def test_killed_sweep_resumes(tmp_path):
     assert not list(cache.glob(".tmp-*"))
 
 
-def test_cache_refuses_other_sweep(tmp_path):
-    stability_chart(MathieuFactory(), ("q", Q[:2]), ("a", A[:2]), executor=SerialExecutor(),
-                    cache=tmp_path, progress=False)
-    with pytest.raises(ValueError, match="different sweep"):
-        stability_chart(MathieuFactory(0.1), ("q", Q[:2]), ("a", A[:2]), executor=SerialExecutor(),
-                        cache=tmp_path, progress=False)
+POOL_SCRIPT = textwrap.dedent("""
+    import sys, numpy as np
+    from hill.chart import MathieuFactory, stability_chart
+    chart = stability_chart(MathieuFactory(), ("q", np.linspace(0.1, 3, 60)), ("a", np.linspace(-1, 9, 40)),
+                            cache=sys.argv[1], progress=False, chunk_size=4)
+""")
+
+
+def _gone(pids, seconds=10.0):
+    import psutil
+
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        alive = [p for p in pids if psutil.pid_exists(p) and psutil.Process(p).status() != psutil.STATUS_ZOMBIE]
+        if not alive:
+            return True
+        time.sleep(0.05)
+    return False
+
+
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM])
+def test_killed_sweep_leaves_no_worker(tmp_path, sig):
+    # the pool's workers die with their parent (SIGKILL: the kernel's
+    # parent-death signal; SIGTERM: the sweep stops them)
+    import psutil
+
+    cache = tmp_path / "cache"
+    script = tmp_path / "pool.py"
+    script.write_text(POOL_SCRIPT)
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen([sys.executable, str(script), str(cache)], env=env)
+    deadline = time.monotonic() + 60
+    while len(_chunks(cache) if cache.exists() else []) < 2 and time.monotonic() < deadline:
+        time.sleep(0.02)
+    workers = [c.pid for c in psutil.Process(proc.pid).children(recursive=True)]
+    assert workers, "the sweep should run on a pool"
+    os.kill(proc.pid, sig)
+    proc.wait(timeout=30)
+    assert _gone(workers), "pool workers outlived the killed sweep"
+
+
+def test_cli_chart_terminated_says_where_the_cache_is(tmp_path):
+    import psutil
+
+    cache = tmp_path / "cache"
+    hill_exe = Path(sys.executable).with_name("hill")
+    proc = subprocess.Popen([str(hill_exe), "chart", "--f0", "0.3:1.2:40", "--offset-deg", "0:10:20", "--c-d",
+                             "0.004", "--cache", str(cache), "--out", str(tmp_path / "c"), "--quiet"],
+                            stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while len(_chunks(cache) if cache.exists() else []) < 1 and time.monotonic() < deadline:
+        time.sleep(0.02)
+    workers = [c.pid for c in psutil.Process(proc.pid).children(recursive=True)]
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130
+    assert err.strip().splitlines()[-1].startswith("hill chart: interrupted; finished chunks are in")
+    assert _gone(workers)
+
+
+def _cached(factory, cache, **kw):
+    return stability_chart(factory, ("q", Q[:4]), ("a", A[:4]), executor=SerialExecutor(),
+                           cache=cache, progress=False, chunk_size=3, **kw)
+
+
+def test_cache_of_another_sweep_is_recomputed_not_reused(tmp_path):
+    # The manifest of another sweep: a warning names it, and every chunk is
+    # recomputed (their keys do not match), so the chart is the true one.
+    _cached(MathieuFactory(), tmp_path)
+    truth = _cached(MathieuFactory(0.1), None)
+    with pytest.warns(hill.sweep.CacheWarning, match="another sweep"):
+        c = _cached(MathieuFactory(0.1), tmp_path)
+    assert np.array_equal(c.growth, truth.growth)
+    assert c.timings["chunks_from_cache"] == 0
+
+
+def test_missing_manifest_does_not_hand_back_foreign_chunks(tmp_path):
+    # The issue's case: copy a cache, delete its sweep.json, run another
+    # sweep on it.  Its chunks carry their own key and are refused.
+    _cached(MathieuFactory(), tmp_path)
+    os.unlink(tmp_path / "sweep.json")
+    truth = _cached(MathieuFactory(0.1), None)
+    with pytest.warns(hill.sweep.CacheWarning):
+        c = _cached(MathieuFactory(0.1), tmp_path)
+    assert np.array_equal(c.growth, truth.growth)
+    assert c.timings["chunks_from_cache"] == 0
+
+
+def test_swapped_chunk_is_recomputed(tmp_path):
+    truth = _cached(MathieuFactory(), tmp_path)
+    chunks = sorted(tmp_path.glob("chunk-*.npz"))
+    shutil.copy(chunks[0], chunks[1])  # chunk 0's content under chunk 1's name
+    with pytest.warns(hill.sweep.CacheWarning, match="another range"):
+        c = _cached(MathieuFactory(), tmp_path)
+    assert np.array_equal(c.growth, truth.growth)
+    assert c.timings["chunks_from_cache"] == len(chunks) - 1
+
+
+@pytest.mark.parametrize("damage", ["empty", "truncated", "flipped byte"])
+def test_damaged_chunk_is_recomputed(tmp_path, damage):
+    truth = _cached(MathieuFactory(), tmp_path)
+    path = sorted(tmp_path.glob("chunk-*.npz"))[1]
+    data = path.read_bytes()
+    if damage == "empty":
+        data = b""
+    elif damage == "truncated":
+        data = data[: len(data) // 2]
+    else:
+        i = len(data) // 3
+        data = data[:i] + bytes([data[i] ^ 0xFF]) + data[i + 1 :]
+    path.write_bytes(data)
+    with pytest.warns(hill.sweep.CacheWarning, match=str(path.name)):
+        c = _cached(MathieuFactory(), tmp_path)
+    assert np.array_equal(c.growth, truth.growth)
+    # and the next resume reads everything from the cache again, silently
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", hill.sweep.CacheWarning)
+        again = _cached(MathieuFactory(), tmp_path)
+    assert again.timings["chunks_from_cache"] == again.timings["chunks"]
+
+
+def test_resume_with_another_worker_count(tmp_path):
+    # chunking depends on the points only, so a cache written serially
+    # resumes on a process pool
+    first = stability_chart(MathieuFactory(), ("q", Q), ("a", A), executor=SerialExecutor(),
+                            cache=tmp_path, progress=False)
+    second = stability_chart(MathieuFactory(), ("q", Q), ("a", A), cache=tmp_path, progress=False)
+    assert second.timings["chunks_from_cache"] == second.timings["chunks"]
+    assert np.array_equal(first.growth, second.growth)
 
 
 def test_sweep_key_does_not_depend_on_model_caches():
