@@ -175,7 +175,7 @@ def _add_method_options(p, both: bool = False):
                    help="fixed Hill truncation (default: adaptive to --tol)")
     g.add_argument("--integrator", choices=("dop853", "gauss"), default="dop853",
                    help="monodromy integrator (default dop853)")
-    g.add_argument("--rtol", type=float, default=DEFAULT_RTOL,
+    g.add_argument("--rtol", type=float, default=None,
                    help=f"DOP853 relative tolerance (default {DEFAULT_RTOL:g})")
     g.add_argument("--steps", type=int, default=None, metavar="N",
                    help="Gauss-Legendre steps per period (default: the integrator's)")
@@ -358,11 +358,28 @@ def _check_common(args) -> None:
     for name in ("harmonics", "steps", "jobs", "k_max", "points"):
         if getattr(args, name, None) is not None:
             _positive(getattr(args, name), option(name), integer=True)
+    _unused_flags(args)
     if getattr(args, "harmonics", None) is not None and args.harmonics > MAX_CLI_HARMONICS:
         raise CliError(f"--harmonics {args.harmonics} is more than {MAX_CLI_HARMONICS}: the Hill matrix "
                        f"would need about {_hill_bytes(args.harmonics) / 1e9:.3g} GB per point")
     if getattr(args, "out", None) is not None and args.command in ("chart", "trace", "campbell", "table", "figures"):
         _check_output(args.out, folder=args.command == "figures")
+
+
+def _unused_flags(args) -> None:
+    """A flag that the chosen method or integrator would ignore is an error, not a silent no-op."""
+    method = getattr(args, "method", None)
+    if method is None:
+        return
+    monodromy = method in ("monodromy", "both")
+    if method == "monodromy" and getattr(args, "harmonics", None) is not None:
+        raise CliError("--harmonics belongs to Hill's method; --method monodromy does not use it")
+    if not monodromy and (args.rtol is not None or args.steps is not None or args.integrator != "dop853"):
+        raise CliError("--integrator, --rtol and --steps belong to the monodromy method (--method monodromy)")
+    if monodromy and args.integrator == "dop853" and args.steps is not None:
+        raise CliError("--steps belongs to --integrator gauss; DOP853 chooses its own steps (see --rtol)")
+    if monodromy and args.integrator == "gauss" and args.rtol is not None:
+        raise CliError("--rtol belongs to --integrator dop853; the Gauss integrator takes --steps")
 
 
 #: Largest ``--harmonics`` accepted: a 9-DOF Hill matrix of 2 * 18 (2N + 1)
@@ -396,7 +413,7 @@ def _analyzer_options(args, method: str) -> dict:
         return {} if args.harmonics is None else {"harmonics": args.harmonics}
     opts = {"method": args.integrator}
     if args.integrator == "dop853":
-        opts["rtol"] = args.rtol
+        opts["rtol"] = DEFAULT_RTOL if args.rtol is None else args.rtol
     elif args.steps is not None:
         opts["steps"] = args.steps
     return opts
