@@ -152,6 +152,38 @@ def estimate_reliability(rng, trials=60):
     return np.array(fixed), np.array(adaptive)
 
 
+def stall_rate(rng, trials=40):
+    """False "not converging" verdicts of the adaptive loop on a hard random suite.
+
+    Scalar and 2-DOF systems with natural frequencies up to 200 omega and
+    stiffness modulation up to 20% (eigenvectors spread over tens of
+    harmonics), 1% damping, tol 1e-8.  A stall is false when a fixed
+    truncation of 4x the harmonics the loop reached agrees with a fixed one
+    of 5x to within tol (the series does converge there).
+    """
+    import warnings
+
+    stalls = false = converged = 0
+    for _ in range(trials):
+        n = int(rng.integers(1, 3))
+        w = rng.uniform(1.0, 200.0, n)
+        Q, _ = np.linalg.qr(rng.standard_normal((n, n)))
+        K0 = Q @ np.diag(w**2) @ Q.T
+        dK = rng.uniform(0.01, 0.2) * K0 * rng.uniform(0.5, 1.0)
+        s = hill.PeriodicSystem.from_fourier(1.0, M=np.eye(n), C=0.02 * Q @ np.diag(w) @ Q.T,
+                                             K={0: K0, 1: (dK, np.zeros((n, n)))})
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", hill.ConvergenceWarning)
+            r = hill.analyze(s, tol=1e-8, max_harmonics=400)
+            converged += r.converged
+            if r.info["stalled"]:
+                stalls += 1
+                a = hill.analyze(s, harmonics=4 * r.harmonics, solver="dense")
+                b = hill.analyze(s, harmonics=5 * r.harmonics, solver="dense")
+                false += distance(a.exponents, b.exponents, 1.0) <= 1e-8
+    return trials, converged, stalls, false
+
+
 def main():
     rng = np.random.default_rng(7)
     t0 = time.perf_counter()
@@ -171,6 +203,7 @@ def main():
     ]
     meis = meissner_errors()
     fixed, adaptive = estimate_reliability(np.random.default_rng(0))
+    st_trials, st_conv, st_stalls, st_false = stall_rate(np.random.default_rng(5))
     lines = [
         "# Validation report",
         "",
@@ -212,6 +245,19 @@ def main():
             f"| {name} | {r.size} | {np.median(r):.2g} | {np.percentile(r, 90):.2g} | {r.max():.2g} | "
             f"{np.mean(r > 1):.1%} |"
         )
+    lines += [
+        "",
+        "## False alarms of the stall rule",
+        "",
+        f"{st_trials} random 1- and 2-DOF systems with natural frequencies up to 200 omega and 1-20% "
+        "stiffness modulation (eigenvectors spread over tens of harmonics), adaptive at tol 1e-8 "
+        "(`stall_rate` in this script).  A stall (\"not converging\") is counted false when fixed "
+        "truncations at 4x and 5x the harmonics the loop stopped at agree to 1e-8.",
+        "",
+        "| systems | converged | stalled | false stalls |",
+        "| --- | --- | --- | --- |",
+        f"| {st_trials} | {st_conv} | {st_stalls} | {st_false} |",
+    ]
     OUT.write_text("\n".join(lines) + "\n")
     print(f"wrote {OUT}")
 

@@ -22,6 +22,11 @@ __all__ = ["analyze", "DEFAULT_MAX_SIZE"]
 #: 2-core machine, beyond any interactive use.
 DEFAULT_MAX_SIZE = 2400
 
+#: Largest entry scale of a Hill matrix accepted (``|A| + N omega |B|``):
+#: LAPACK squares entries in its norms and rotations, and 1e150 squared is
+#: still below the largest double.
+MAX_PENCIL_SCALE = 1e150
+
 #: Largest Hill matrix (rows) accepted even with an explicit ``harmonics``:
 #: 20000 complex rows take 6.4 GB, a dense eigen-decomposition of them hours.
 MAX_ROWS = 20000
@@ -150,6 +155,14 @@ def _dense(system: PeriodicSystem, N: int, timings=None):
     _tick(timings, "dense-eig", t0)
     t0 = time.perf_counter()
     sel = select_exponents(spec, system.state_dim, system.n, system.omega)
+    if sel.index.size != system.state_dim:
+        # even the greedy rule found fewer classes than there are: the
+        # copies i m omega apart are not told apart in floating point
+        raise ValueError(
+            f"Hill's method cannot tell the {system.state_dim} Floquet classes apart at N = {N}: "
+            f"found {sel.index.size} (omega = {system.omega:.3g} against a Hill matrix of scale "
+            f"{_pencil_scale(system, N):.3g}: its copies differ by less than rounding); rescale time"
+        )
     raw = spec.eigenvalues[sel.index]
     V = spec.eigenvectors[:, :, sel.index]
     W = spec.left_eigenvectors(sel.index)
@@ -380,7 +393,7 @@ def _finish(system, N, raw, V, W, energy, centroid, gap, rule, solver, dlam=None
     eps = np.finfo(float).eps
     scale = _pencil_scale(system, N)
     kappa = eigenvalue_conditions(system, N, V, W)
-    with np.errstate(invalid="ignore"):
+    with np.errstate(invalid="ignore", over="ignore"):
         rounding = np.minimum(ROUNDING_FACTOR * eps * scale * kappa, np.sqrt(eps) * scale)
     if remainder is not None:
         rounding = rounding + remainder  # what the structured solver's last Newton step left
@@ -389,7 +402,9 @@ def _finish(system, N, raw, V, W, energy, centroid, gap, rule, solver, dlam=None
     valid = np.isfinite(dlam) & (np.abs(dlam) <= PERTURBATIVE_FRACTION * gap)
     corrected = raw + np.where(valid, dlam, 0)
     lam = canonical_exponents(corrected, system.omega)
-    shift = np.round((corrected.imag - lam.imag) / system.omega).astype(int)
+    with np.errstate(invalid="ignore"):
+        turns = np.round((corrected.imag - lam.imag) / system.omega)
+    shift = np.clip(np.where(np.isfinite(turns), turns, 0), -(2**62), 2**62).astype(int)
     # per-harmonic decay of the eigenvectors at the truncation edge
     e = energy.sum(axis=2)  # (m, 2N+1)
     edge = np.maximum(e[:, 0], e[:, -1])
@@ -618,6 +633,13 @@ def analyze(
         raise ValueError(f"max_harmonics must be a positive integer, got {max_harmonics!r}")
     max_harmonics = int(max_harmonics)
     N_start = min(max(MIN_HARMONICS, 2 * H), max_harmonics)  # every truncation within max_harmonics
+    with np.errstate(over="ignore", invalid="ignore"):
+        scale = _pencil_scale(system, max(max_harmonics, harmonics if isinstance(harmonics, (int, np.integer)) else 0))
+    if not scale <= MAX_PENCIL_SCALE:
+        raise ValueError(
+            f"the Hill matrix of this system has entries of size {scale:.3g} (omega = {system.omega:.3g}), "
+            f"beyond {MAX_PENCIL_SCALE:.0e}, where the eigensolvers overflow; rescale time or the coefficients"
+        )
     if harmonics is not None and not isinstance(harmonics, bool) and isinstance(harmonics, (int, np.integer)):
         rows = s * (2 * int(harmonics) + 1)
         if rows > MAX_ROWS:
