@@ -242,6 +242,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_run_options(p)
     p.add_argument("--out", default="chart", metavar="PREFIX", help="output file prefix (default 'chart')")
     p.add_argument("--cache", default=None, metavar="DIR", help="resumable chunk cache directory")
+    p.add_argument("--max-points", type=int, default=MAX_CHART_POINTS, metavar="N",
+                   help=f"refuse charts of more points (default {MAX_CHART_POINTS}, with an estimate of "
+                        "the time it would take)")
     p.add_argument("--format", choices=("text", "json"), default="text")
     p.set_defaults(run=_run_chart)
 
@@ -381,6 +384,14 @@ def _unused_flags(args) -> None:
     if monodromy and args.integrator == "gauss" and args.rtol is not None:
         raise CliError("--rtol belongs to --integrator dop853; the Gauss integrator takes --steps")
 
+
+#: Largest chart run without ``--max-points``: 200,000 points, about an hour
+#: on 2 cores at the driveline's cost of a point.
+MAX_CHART_POINTS = 200_000
+
+#: Cost of one driveline point used for the estimate (measured: 10-25 ms on
+#: this 2-core machine with the structured solver).
+SECONDS_PER_POINT = 0.02
 
 #: Largest ``--harmonics`` accepted: a 9-DOF Hill matrix of 2 * 18 (2N + 1)
 #: rows at N = 500 takes 1.3 GB and minutes per dense eigensolve.
@@ -689,6 +700,14 @@ def _run_chart(args, out) -> int:
         factory, (xn, xr), (yn, yr), setup = _driveline_axes(args, "chart")
     if xr.count is None or yr.count is None:
         raise CliError("chart ranges need a point count: START:STOP:COUNT")
+    _positive(args.max_points, "--max-points", integer=True)
+    points = xr.count * yr.count
+    if points > args.max_points:
+        workers = args.jobs or os.cpu_count() or 1
+        hours = points * SECONDS_PER_POINT / workers / 3600
+        raise CliError(f"{points:.3g} points are more than --max-points {args.max_points} (about "
+                       f"{hours:.3g} h on {workers} worker(s) at {SECONDS_PER_POINT * 1e3:.0f} ms a point); "
+                       "raise --max-points to run it anyway")
     with _executor(args.jobs) as ex:
         chart = stability_chart(factory, (xn, xr.values()), (yn, yr.values()), method=args.method,
                                 executor=ex, cache=args.cache, progress=not args.quiet, tol=args.tol,

@@ -155,7 +155,7 @@ SWEEP_SCRIPT = textwrap.dedent("""
     import sys, numpy as np
     from hill.chart import MathieuFactory, stability_chart
     from hill.sweep import SerialExecutor
-    chart = stability_chart(MathieuFactory(), ("q", np.linspace(0.1, 3, 40)), ("a", np.linspace(-1, 9, 10)),
+    chart = stability_chart(MathieuFactory(), ("q", np.linspace(0.1, 3, 80)), ("a", np.linspace(-1, 9, 25)),
                             executor=SerialExecutor(), cache=sys.argv[1], progress=False, chunk_size=8)
     chart.save(sys.argv[2])
 """)
@@ -165,19 +165,25 @@ def _chunks(directory):
     return sorted(p.name for p in Path(directory).glob("chunk-*.npz"))
 
 
-def test_killed_sweep_resumes(tmp_path):
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_killed_sweep_resumes(tmp_path, seed):
+    # SIGKILL at a random moment (seeded): after 4 to 40 finished chunks and
+    # a random fraction of the next one
+    rng = np.random.default_rng(seed)
+    after, extra = int(rng.integers(4, 41)), float(rng.uniform(0.0, 0.01))
     cache = tmp_path / "cache"
     script = tmp_path / "sweep.py"
     script.write_text(SWEEP_SCRIPT)
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     proc = subprocess.Popen([sys.executable, str(script), str(cache), str(tmp_path / "a.npz")], env=env)
     deadline = time.monotonic() + 40
-    while len(_chunks(cache) if cache.exists() else []) < 4 and time.monotonic() < deadline:
-        time.sleep(0.02)
+    while len(_chunks(cache) if cache.exists() else []) < after and time.monotonic() < deadline:
+        time.sleep(0.005)
+    time.sleep(extra)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     done = _chunks(cache)
-    assert 4 <= len(done) < 50, "the sweep should have been killed part way"
+    assert after <= len(done) < 250, "the sweep should have been killed part way"
     stamps = {name: (cache / name).stat().st_mtime_ns for name in done}
     # resume: finished chunks are reused untouched, the rest computed
     subprocess.run([sys.executable, str(script), str(cache), str(tmp_path / "b.npz")], env=env, check=True)

@@ -93,6 +93,8 @@ def test_system_file_duplicate_and_huge_harmonics(tmp_path):
         (["point", "--f0", "0.5", "--method", "hill", "--rtol", "1e-9"], "belong to the monodromy"),
         (["point", "--f0", "0.5", "--steps", "100"], "--steps belongs to --integrator gauss"),
         (["chart", "--f0", "0.3:1:3", "--offset-deg", "0:5:2", "--out", ""], "not a file name"),
+        (["chart", "--f0", "0.3:1.2:100000000", "--offset-deg", "0:10:100000000"], "raise --max-points"),
+        (["point", "--f0", "0.5", "--eps", "1e300"], "too large or too small"),
     ],
 )
 def test_cli_errors_are_one_line(argv, message, tmp_path):

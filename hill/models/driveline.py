@@ -428,17 +428,10 @@ class Driveline:
 
     # ------------------------------------------------------------ validation
     def __post_init__(self):
+        from .._checks import real_number
+
         for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, bool):
-                raise ValueError(f"{f.name} must be a real number, got {value!r}")
-            try:
-                x = float(value)
-            except (TypeError, ValueError):
-                raise ValueError(f"{f.name} must be a real number, got {value!r}") from None
-            if not math.isfinite(x):
-                raise ValueError(f"{f.name} must be finite, got {value!r}")
-            object.__setattr__(self, f.name, x)
+            object.__setattr__(self, f.name, real_number(getattr(self, f.name), f.name))
         for name in _POSITIVE:
             if getattr(self, name) <= 0.0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
@@ -447,7 +440,11 @@ class Driveline:
                 raise ValueError(f"{name} must be non-negative, got {getattr(self, name)!r}")
         if not -1.0 < self.nu <= 0.5:
             raise ValueError(f"nu must lie in (-1, 0.5], got {self.nu!r}")
-        self._warn_validity()
+        try:
+            self._warn_validity()
+        except (OverflowError, ZeroDivisionError):
+            raise ValueError("the driveline's parameters are too large or too small for its derived "
+                             "quantities (Eq. 20-22) to be represented") from None
 
     def _warn_validity(self) -> None:
         problems = []
