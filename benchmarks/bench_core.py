@@ -126,12 +126,14 @@ def driveline(repeat):
           f"warm under 2 ms at {sum(warm_ok)} of {len(SPEEDS)} ({verdict(all(warm_ok))})\n")
 
 
-def chart_sweep(nx, ny):
-    print(f"## Fig. 4(d) chart as a sweep: {nx} x {ny} points, f0 0.05-4, offset 0-10 deg, c_d = 0.004, tol 1e-8\n")
+def chart_sweep(nx, ny, ys=None):
+    F, Y = np.linspace(0.05, 4.0, nx), np.linspace(0.0, 10.0, ny) if ys is None else np.asarray(ys, float)
+    ny = Y.size
+    where = "offset 0-10 deg" if ys is None else f"offset {', '.join(f'{y:g}' for y in Y)} deg"
+    print(f"## Fig. 4(d) chart as a sweep: {nx} x {ny} points, f0 0.05-4, {where}, c_d = 0.004, tol 1e-8\n")
     from hill.chart import driveline_factory
 
     fac = driveline_factory(hill.Driveline(c_d=0.004), x="f0", y="offset_deg")
-    F, Y = np.linspace(0.05, 4.0, nx), np.linspace(0.0, 10.0, ny)
     systems = [[fac(f, y) for f in F] for y in Y]  # built once: the model is not what is timed
     out = {}
     with warnings.catch_warnings():
@@ -217,6 +219,7 @@ def main():
     nine_dof(args.repeat, args.seed)
     driveline(args.repeat)
     chart_sweep(40, 6)
+    chart_sweep(400, 1, ys=[5.0])  # steps of 0.01 in f0, as in a fine chart or a tracer's row
     mathieu_grid(args.grid)
 
 
