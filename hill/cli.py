@@ -765,6 +765,9 @@ def _run_trace(args, out) -> int:
     x_range = (min(xr.start, xr.stop), max(xr.start, xr.stop))
     y_range = (min(yr.start, yr.stop), max(yr.start, yr.stop))
     rows_kw = {}
+    if args.algorithm == "rows" and (xr.count is not None or yr.count is not None):
+        raise CliError("with --algorithm rows the ranges take no COUNT (START:STOP): the row tracer "
+                       "samples by --rows and --columns, not by a scan grid")
     if args.algorithm == "rows":
         rows_kw = {"algorithm": "rows", "rows": tuple(args.rows or (ROW_SCAN_ROWS, ROW_SUBROWS)),
                    "columns": ROW_COLUMNS if args.columns is None else args.columns}
