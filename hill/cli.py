@@ -107,7 +107,7 @@ is the horizontal axis.  A range starting with '-' needs '=': --offset-deg=-5:5:
 Writes OUT.png (the chart), OUT.npz (hill.chart.StabilityChart.load) and OUT.csv.""",
     "trace": """\
 examples:
-  # the boundaries of Fig. 4(d) by the row tracer (about 30 s on two cores)
+  # the boundaries of Fig. 4(d) by the row tracer (about 15 s on two cores)
   hill trace --f0 0.05:4 --offset-deg 0:10 --c-d 0.004 --algorithm rows --out fig4d-trace
 
   # the same by continuation, seeded by a 40 x 6 scan

@@ -189,7 +189,6 @@ def _structured_eigenpairs(system, N, start, chain, tol=0.0):
     lam0, Q0 = start
     s = system.state_dim
     omega = system.omega
-    nq = chain.n
     solve, partner = _conjugate_plan(lam0, omega) if system.is_real else (np.arange(lam0.size), np.zeros(0, int))
     starts_l = lam0[solve].astype(complex)
     starts_v = fit_harmonics(Q0[:, :, solve].astype(complex), N)

@@ -215,8 +215,8 @@ def test_trace_rows_algorithm_follows_mathieu_curves(tmp_path, mathieu_file, cap
     # i.e. at most ~4e-7 in a (slope da/dq up to ~3 here).  With tol 1e-8 the
     # evaluation error adds far less, so 1e-6 bounds every point's a-error.
     prefix = tmp_path / "r"
-    status, out, err = run(["trace", "--system", str(mathieu_file), "--x", "K.0[0][0]=0.5:7:3",
-                            "--y", "K.1.cos[0][0]=-0.5:-3:3", "--algorithm", "rows", "--rows", "4", "1",
+    status, out, err = run(["trace", "--system", str(mathieu_file), "--x", "K.0[0][0]=0.5:7",
+                            "--y", "K.1.cos[0][0]=-0.5:-3", "--algorithm", "rows", "--rows", "4", "1",
                             "--columns", "16", "--jobs", "1", "--quiet", "--out", str(prefix),
                             "--format", "json"], capsys)
     assert status == 0, err
@@ -232,8 +232,9 @@ def test_trace_rows_algorithm_follows_mathieu_curves(tmp_path, mathieu_file, cap
 @pytest.mark.parametrize("extra, message", [(["--algorithm", "rows", "--rows", "1", "2"], "--rows needs"),
                                             (["--rows", "4", "1"], "belong to --algorithm rows")])
 def test_trace_rows_options_are_checked(mathieu_file, capsys, extra, message):
-    status, out, err = run(["trace", "--system", str(mathieu_file), "--x", "K.0[0][0]=0.5:7:3",
-                            "--y", "K.1.cos[0][0]=-0.5:-3:3", "--jobs", "1", "--quiet"] + extra, capsys)
+    counts = ":3" if "--algorithm" not in extra else ""  # the row tracer takes no scan counts
+    status, out, err = run(["trace", "--system", str(mathieu_file), "--x", f"K.0[0][0]=0.5:7{counts}",
+                            "--y", f"K.1.cos[0][0]=-0.5:-3{counts}", "--jobs", "1", "--quiet"] + extra, capsys)
     assert status == 1 and message in err and len(err.strip().splitlines()) == 1
 
 
