@@ -34,9 +34,10 @@ batch.
 
 The result is verified, never assumed: :mod:`hill.solver` accepts the
 eigenpairs only when every iteration converged and the ``s`` eigenpairs are
-distinct classes whose eigenvector centroids lie in one unit window around
-harmonic zero (:func:`hill.selection.central_classes`), and otherwise falls
-back to the dense eigen-decomposition.
+distinct classes whose eigenvector centroids lie within one harmonic of zero
+and spread over less than one (:func:`hill.selection.central_classes`);
+otherwise it repairs the starts once (:func:`ritz_pairs` for two starts that
+fell into one class) and then falls back to the dense eigen-decomposition.
 """
 
 from __future__ import annotations
@@ -47,7 +48,7 @@ import numpy as np
 
 from .system import PeriodicSystem
 
-__all__ = ["Chain", "StructuredSolution", "fit_harmonics", "mean_start", "null_vector", "solve_structured"]
+__all__ = ["Chain", "StructuredSolution", "fit_harmonics", "mean_start", "ritz_pairs", "solve_structured"]
 
 #: Newton steps allowed before the structured solve gives up on an exponent
 #: (the caller then falls back to the dense path).  From a neighbouring
@@ -524,20 +525,6 @@ def _first_order_vectors(chain: Chain, N: int, lam, Q, Z):
         # the dense path folds M0^-1 into the velocity rows: w_v = M0^H z
         wv = Mf[1].conj().T @ Z
     return V, np.concatenate([wq, wv], axis=1)
-
-
-def null_vector(chain: Chain, N: int, lam: complex) -> np.ndarray:
-    """Eigenvector ``(2N+1, n)`` of the truncation near ``lam``: two steps of inverse iteration on ``T(lam)``."""
-    f = chain.factor(np.array([lam], dtype=complex), N)
-    n = chain.n
-    y0 = np.ones((1, n), dtype=complex)
-    ys = np.ones((N, 2, 1, n), dtype=complex)
-    with np.errstate(all="ignore"):
-        for _ in range(2):
-            y0, ys = chain.solve(f, y0, ys)
-            nrm = np.sqrt(np.sum(np.abs(y0) ** 2) + np.sum(np.abs(ys) ** 2))
-            y0, ys = y0 / nrm, ys / nrm
-    return _join(y0, ys, N)[:, :, 0]
 
 
 def _coefficient_blocks(chain: Chain, N: int):
