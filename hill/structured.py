@@ -477,7 +477,7 @@ def _solve_structured(chain: Chain, N: int, lam, Q, tol) -> StructuredSolution:
         fin = (a <= floor) | (predicted <= np.maximum(floor, REMAINDER_FRACTION * tol)) | ~ok
         remainder[active] = np.where(a <= floor, 0.0, np.minimum(predicted, a))
         last[active] = a
-        keep = fin if active.size and (it < MAX_ITERATIONS) else np.ones_like(fin)
+        keep = fin if it < MAX_ITERATIONS else np.ones_like(fin)  # the last round keeps them all
         idx = active[keep]
         fin_f["S"][idx] = f["S"][keep]
         for key in ("Einv", "X", "G"):
@@ -485,8 +485,12 @@ def _solve_structured(chain: Chain, N: int, lam, Q, tol) -> StructuredSolution:
         done[active[fin & ok]] = True
         active = active[~fin]
     # left eigenvectors: inverse iteration on T^H with the factors of each
-    # exponent's last step (lam moved by a rounding-level step since, so the
-    # other eigenvectors are damped by that step over their distance)
+    # exponent's last step.  lam has moved by that step since (at most about
+    # sqrt(REMAINDER_FRACTION tol) when the stop was predicted), so each
+    # inverse-iteration step damps the other eigenvectors by the step over
+    # their distance; the right vectors carry the same small first-order
+    # error, which the correction and condition numbers feel only to second
+    # order.
     c0, cs = y0.conj(), ys.conj()
     for _ in range(LEFT_STEPS):
         c0, cs = chain.solve_adjoint(fin_f, c0, cs)
