@@ -188,3 +188,14 @@ def test_wider_bandwidth_takes_the_dense_path():
     assert "structured" not in r.info["eigensolvers"]
     with pytest.raises(ValueError, match="bandwidth"):
         Chain(s)
+
+
+def test_nearly_singular_mass_is_reported_the_same_way():
+    # M(t) = 1 + 0.9999 cos t dips to 1e-4: no affordable truncation resolves
+    # it; the structured path must give up as the dense one does, with the
+    # warning, not return a confident number
+    s = hill.PeriodicSystem.from_fourier(1.0, M={0: [[1.0]], 1: ([[0.9999]], [[0.0]])}, C=[[0.01]], K=[[2.0]])
+    with pytest.warns(hill.ConvergenceWarning, match="not converging"):
+        fast = hill.analyze(s, tol=1e-8, solver="structured")
+    assert not fast.converged and fast.info["stalled"]
+    assert "structured" in fast.info["eigensolvers"]
