@@ -355,23 +355,24 @@ def _conjugate_plan(lam0, omega):
     lam0 = np.asarray(lam0)
     im = np.mod(lam0.imag + 0.5 * omega, omega) - 0.5 * omega
     near = (np.abs(im) < SELF_CONJUGATE_BAND * omega) | (0.5 * omega - np.abs(im) < SELF_CONJUGATE_BAND * omega)
-    taken = np.zeros(lam0.size, dtype=bool)
-    solve, partner = [], []
-    for i in np.argsort(-lam0.imag, kind="stable"):
-        if taken[i]:
-            continue
-        taken[i] = True
-        if near[i] or lam0[i].imag <= 0:
-            solve.append(i)
-            continue
-        d = np.abs(lam0 - lam0[i].conj())
-        d[taken] = np.inf
-        j = int(np.argmin(d))
-        if d[j] <= 1e-8 * (1.0 + abs(lam0[i])):
-            taken[j] = True
-            partner.append(len(solve))
-        solve.append(i)
-    return np.array(solve, dtype=int), np.array(partner, dtype=int)
+    # each upper start's nearest conjugate: a partner when it is the mirror
+    # to rounding, lies below the axis, is not near, and no other start claims it
+    upper = np.flatnonzero(~near & (lam0.imag > 0))
+    d = np.abs(lam0[None, :] - lam0[upper].conj()[:, None])
+    j = np.argmin(d, axis=1)
+    ok = (d[np.arange(upper.size), j] <= 1e-8 * (1.0 + np.abs(lam0[upper]))) & ~near[j] & (lam0[j].imag < 0)
+    if np.unique(j[ok]).size != ok.sum():  # two claim one: keep the first of each
+        seen = set()
+        for k in np.flatnonzero(ok):
+            if j[k] in seen:
+                ok[k] = False
+            seen.add(j[k])
+    mirrored = np.zeros(lam0.size, dtype=bool)
+    mirrored[j[ok]] = True
+    solve = np.flatnonzero(~mirrored)
+    has = np.zeros(lam0.size, dtype=bool)
+    has[upper[ok]] = True
+    return solve, np.flatnonzero(has[solve])
 
 
 def _structured_energy(V, n_dof):

@@ -76,10 +76,11 @@ REMAINDER_FRACTION = 1e-3
 WORKSPACES = 16
 
 #: Inverse-iteration steps for the left eigenvectors, with factors at an
-#: eigenvalue converged to rounding: one step already damps every other
-#: left eigenvector by the last Newton step over its distance (1e-10 or
-#: less); the second is a margin for a start nearly orthogonal to it.
-LEFT_STEPS = 2
+#: eigenvalue converged to rounding or nearly: one step damps every other
+#: left eigenvector by the last Newton step over its distance (1e-5 at
+#: worst, 1e-10 typically), and the tests compare the resulting corrections
+#: with the dense path's to 1e-9.
+LEFT_STEPS = 1
 
 
 class Chain:
