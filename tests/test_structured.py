@@ -7,6 +7,8 @@ expected to stay on the structured path, the test also asserts that it did,
 so that a silent fallback to the dense path cannot make it pass.
 """
 
+import warnings
+
 import numpy as np
 import pytest
 import scipy.special
@@ -199,3 +201,36 @@ def test_nearly_singular_mass_is_reported_the_same_way():
         fast = hill.analyze(s, tol=1e-8, solver="structured")
     assert not fast.converged and fast.info["stalled"]
     assert "structured" in fast.info["eigensolvers"]
+
+
+def test_structured_agrees_with_dense_on_a_random_suite():
+    # 60 random systems (2-7 DOF, omega 0.5-4, natural frequencies 0.5-5,
+    # modulation 1-30%, with and without time-varying mass, tol 1e-6..1e-10)
+    # and a warm-started driveline speed row with torque: the default solver
+    # and the dense one agree within twice the sum of their error estimates
+    # (adaptive estimates were exceeded by at most 1.2x in validation.md),
+    # with the same verdicts.  300 such systems and 210 driveline points
+    # showed no disagreement when this was written.
+    rng = np.random.default_rng(123)
+    for k in range(60):
+        n = int(rng.integers(2, 8))
+        omega, depth, vary = float(rng.uniform(0.5, 4.0)), float(rng.uniform(0.01, 0.3)), bool(rng.integers(0, 2))
+        s = random_system(np.random.default_rng(k), n, omega=omega, depth=depth, freq=(0.5, 5.0), vary_mass=vary)
+        tol = [1e-6, 1e-8, 1e-10][k % 3]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", hill.ConvergenceWarning)
+            a = hill.analyze(s, tol=tol)
+            d = hill.analyze(s, tol=tol, solver="dense")
+        assert wrapped_error(a.exponents, d.exponents, omega) <= 2 * (a.error_estimate + d.error_estimate) + 1e-12, k
+        assert a.stable == d.stable or abs(a.growth_rate) <= a.error_estimate + d.error_estimate, k
+    drive = hill.Driveline.offset(4.0, c_d=0.004).with_torque_fraction(0.5)
+    prev = None
+    for f0 in np.linspace(0.1, 3.5, 20):
+        s = drive.system(f0)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", hill.ConvergenceWarning)
+            a = hill.analyze(s, tol=1e-8, guess=prev)
+            d = hill.analyze(s, tol=1e-8, solver="dense")
+        prev = a if a.converged else None
+        assert wrapped_error(a.exponents, d.exponents, s.omega) <= 2 * (a.error_estimate + d.error_estimate) + 1e-12, f0
+        assert a.stable == d.stable or abs(a.growth_rate) <= a.error_estimate + d.error_estimate, f0
