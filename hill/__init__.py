@@ -10,7 +10,7 @@ from .system import PeriodicSystem
 from .solver import analyze
 from . import models
 from .models import Driveline, ValidityWarning
-from . import examples, resonance
+from . import examples, koopman, resonance
 from .forced import ForcedResponse, ResonanceWarning, driveline_forced_response, forced_response
 from .chart import StabilityChart, driveline_factory, stability_chart
 from .trace import Boundary, trace_boundaries
