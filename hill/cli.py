@@ -242,9 +242,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_run_options(p)
     p.add_argument("--out", default="chart", metavar="PREFIX", help="output file prefix (default 'chart')")
     p.add_argument("--cache", default=None, metavar="DIR", help="resumable chunk cache directory")
-    p.add_argument("--max-points", type=int, default=MAX_CHART_POINTS, metavar="N",
-                   help=f"refuse charts of more points (default {MAX_CHART_POINTS}, with an estimate of "
-                        "the time it would take)")
+    _add_max_points(p)
     p.add_argument("--format", choices=("text", "json"), default="text")
     p.set_defaults(run=_run_chart)
 
@@ -267,6 +265,7 @@ def build_parser() -> argparse.ArgumentParser:
                         f"(default {ROW_SCAN_ROWS} {ROW_SUBROWS})")
     p.add_argument("--columns", type=int, default=None, metavar="N",
                    help=f"row tracer: regular samples per scan row (default {ROW_COLUMNS})")
+    _add_max_points(p)
     p.add_argument("--format", choices=("text", "json"), default="text")
     p.set_defaults(run=_run_trace)
 
@@ -311,6 +310,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tol", type=float, default=DEFAULT_TOL, help=f"Floquet tolerance (default {DEFAULT_TOL:g})")
     p.add_argument("--strict", action="store_true", help="treat validity warnings as errors")
     _add_run_options(p)
+    _add_max_points(p)
     p.add_argument("--format", choices=("text", "json"), default="text")
     p.set_defaults(run=_run_figures)
     return top
@@ -392,6 +392,25 @@ MAX_CHART_POINTS = 200_000
 #: Cost of one driveline point used for the estimate (measured: 10-25 ms on
 #: this 2-core machine with the structured solver).
 SECONDS_PER_POINT = 0.02
+
+def _check_work(points: int, args, evaluations_per_point: int = 1) -> None:
+    """Refuse a job of more than ``--max-points`` Floquet evaluations, with an estimate."""
+    limit = args.max_points
+    _positive(limit, "--max-points", integer=True)
+    total = points * evaluations_per_point
+    if total > limit:
+        workers = getattr(args, "jobs", None) or os.cpu_count() or 1
+        hours = total * SECONDS_PER_POINT / workers / 3600
+        raise CliError(f"{total:.3g} Floquet evaluations are more than --max-points {limit} (about "
+                       f"{hours:.3g} h on {workers} worker(s) at {SECONDS_PER_POINT * 1e3:.0f} ms each); "
+                       "raise --max-points to run it anyway")
+
+
+def _add_max_points(p) -> None:
+    p.add_argument("--max-points", type=int, default=MAX_CHART_POINTS, metavar="N",
+                   help=f"refuse jobs of more Floquet evaluations (default {MAX_CHART_POINTS}; "
+                        "the refusal gives an estimate of the time it would take)")
+
 
 #: Largest ``--harmonics`` accepted: a 9-DOF Hill matrix of 2 * 18 (2N + 1)
 #: rows at N = 500 takes 1.3 GB and minutes per dense eigensolve.
@@ -700,14 +719,7 @@ def _run_chart(args, out) -> int:
         factory, (xn, xr), (yn, yr), setup = _driveline_axes(args, "chart")
     if xr.count is None or yr.count is None:
         raise CliError("chart ranges need a point count: START:STOP:COUNT")
-    _positive(args.max_points, "--max-points", integer=True)
-    points = xr.count * yr.count
-    if points > args.max_points:
-        workers = args.jobs or os.cpu_count() or 1
-        hours = points * SECONDS_PER_POINT / workers / 3600
-        raise CliError(f"{points:.3g} points are more than --max-points {args.max_points} (about "
-                       f"{hours:.3g} h on {workers} worker(s) at {SECONDS_PER_POINT * 1e3:.0f} ms a point); "
-                       "raise --max-points to run it anyway")
+    _check_work(xr.count * yr.count, args)
     with _executor(args.jobs) as ex:
         chart = stability_chart(factory, (xn, xr.values()), (yn, yr.values()), method=args.method,
                                 executor=ex, cache=args.cache, progress=not args.quiet, tol=args.tol,
@@ -762,6 +774,7 @@ def _run_trace(args, out) -> int:
     else:
         factory, (xn, xr), (yn, yr), _ = _driveline_axes(args, "trace")
     scan = (xr.count or DEFAULT_SCAN[0], yr.count or DEFAULT_SCAN[1])
+    _check_work(scan[0] * scan[1], args)
     x_range = (min(xr.start, xr.stop), max(xr.start, xr.stop))
     y_range = (min(yr.start, yr.stop), max(yr.start, yr.stop))
     rows_kw = {}
@@ -922,6 +935,7 @@ def _run_figures(args, out) -> int:
     resolution = tuple(args.resolution) if args.resolution else DEFAULT_RESOLUTION
     if min(resolution) < 2:
         raise CliError(f"--resolution must be at least 2 2, got {resolution[0]} {resolution[1]}")
+    _check_work(resolution[0] * resolution[1], args, len(panels or PANELS))
     t = time.perf_counter()
     with _executor(args.jobs) as ex:
         results = make_figures(args.out, resolution, panels, model=setup.base, executor=ex, cache=args.cache,
