@@ -115,3 +115,15 @@ def test_cli_output_checked_before_the_work(tmp_path):
                         "--out", str(blocker / "chart")])
     assert status == 1 and "is a file, not a folder" in err
     assert not cache.exists()  # refused before any point was computed
+
+
+def test_hostile_system_files_are_one_line_errors(tmp_path):
+    deep = tmp_path / "deep.json"
+    deep.write_text("[" * 100000 + "]" * 100000)  # RecursionError in the parser
+    slow = tmp_path / "slow.json"
+    slow.write_text(json.dumps({"omega": 1e-300, "M": [[1.0]], "K": {"0": [[1.0]], "1": {"cos": [[0.1]], "sin": [[0.0]]}}}))
+    for path, message in ((deep, "nested too deeply"), (slow, "would not finish")):
+        status, err = _cli(["point", "--system", str(path)])
+        lines = err.strip().splitlines()
+        assert status == 1 and message in lines[-1] and lines[-1].startswith("hill point: error: ")
+        assert "Traceback" not in err
