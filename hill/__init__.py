@@ -23,6 +23,7 @@ __all__ = [
     "canonical_exponents",
     "exponent_distance",
     "examples",
+    "koopman",
     "STABILITY_TOL",
     "models",
     "resonance",

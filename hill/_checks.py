@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 import numbers
 
+import numpy as np
+
 
 def real_number(value, name: str, *, positive: bool = False) -> float:
     """``value`` as a finite float, or a ValueError naming ``name``.
@@ -14,9 +16,12 @@ def real_number(value, name: str, *, positive: bool = False) -> float:
     infinities, and with ``positive`` anything not above zero.
     """
     kind = "a positive" if positive else "a real"
-    if isinstance(value, bool) or not isinstance(value, numbers.Number) and not _is_numpy_scalar(value):
+    numeric = isinstance(value, numbers.Number) or (
+        isinstance(value, (np.generic, np.ndarray)) and np.ndim(value) == 0 and np.issubdtype(np.asarray(value).dtype, np.number)
+    )
+    if isinstance(value, (bool, np.bool_)) or not numeric:
         raise ValueError(f"{name} must be {kind} number, got {value!r}")
-    if isinstance(value, numbers.Complex) and not isinstance(value, numbers.Real) or _is_complex(value):
+    if np.iscomplexobj(value):
         if complex(value).imag != 0.0:
             raise ValueError(f"{name} must be real, got the complex {value!r}")
         value = complex(value).real
@@ -27,21 +32,3 @@ def real_number(value, name: str, *, positive: bool = False) -> float:
     if not math.isfinite(out) or (positive and out <= 0.0):
         raise ValueError(f"{name} must be {kind} finite number, got {value!r}")
     return out
-
-
-def _is_numpy_scalar(value) -> bool:
-    try:
-        import numpy as np
-    except ImportError:  # pragma: no cover
-        return False
-    return isinstance(value, np.generic) and np.issubdtype(np.asarray(value).dtype, np.number) or (
-        isinstance(value, np.ndarray) and value.ndim == 0 and np.issubdtype(value.dtype, np.number)
-    )
-
-
-def _is_complex(value) -> bool:
-    try:
-        import numpy as np
-    except ImportError:  # pragma: no cover
-        return False
-    return isinstance(value, (np.generic, np.ndarray)) and np.iscomplexobj(value)

@@ -30,7 +30,7 @@ import numpy as np
 from .hill_matrix import _state_coefficients
 from .system import PeriodicSystem
 
-__all__ = ["truncation_corrections"]
+__all__ = ["truncation_corrections", "eigenvalue_conditions", "pencil_denominators"]
 
 
 def _layer_correction(A, Bf, H, N, omega, lam, V, W, denom, layers):
@@ -70,7 +70,7 @@ def _layer_correction(A, Bf, H, N, omega, lam, V, W, denom, layers):
     return total / denom
 
 
-def eigenvalue_conditions(system: PeriodicSystem, N: int, V, W) -> np.ndarray:
+def eigenvalue_conditions(system: PeriodicSystem, N: int, V, W, denom=None) -> np.ndarray:
     """Condition numbers ``|w| |v| / |w^H B v|`` of pencil eigenvalues.
 
     An eigenvalue computed in floating point is off by about machine epsilon
@@ -82,12 +82,15 @@ def eigenvalue_conditions(system: PeriodicSystem, N: int, V, W) -> np.ndarray:
     system : PeriodicSystem
     N : int
     V, W : ndarray, shape (2N+1, s, m)
+    denom : ndarray, shape (m,), optional
+        ``w^H B v`` of the pairs, if already computed (:func:`pencil_denominators`).
 
     Returns
     -------
     ndarray, shape (m,)
     """
-    denom = _wbv(system, N, V, W)
+    if denom is None:
+        denom = pencil_denominators(system, N, V, W)
     norms = np.linalg.norm(V.reshape(-1, V.shape[2]), axis=0) * np.linalg.norm(W.reshape(-1, W.shape[2]), axis=0)
     with np.errstate(divide="ignore"):
         return norms / np.abs(denom)
@@ -109,8 +112,19 @@ def _compute_full_B(system):
     return A, B, H
 
 
-def _wbv(system, N, V, W):
-    """``w^H B_II v`` per eigenvalue."""
+def pencil_denominators(system, N, V, W):
+    """``w^H B_II v`` per eigenpair: the denominator of every first-order eigenvalue formula.
+
+    Parameters
+    ----------
+    system : PeriodicSystem
+    N : int
+    V, W : ndarray, shape (2N+1, s, m)
+
+    Returns
+    -------
+    ndarray of complex, shape (m,)
+    """
     A, Bf, H = _full_B(system)
     BV = np.zeros_like(V)
     for h in range(-H, H + 1):
@@ -120,7 +134,7 @@ def _wbv(system, N, V, W):
     return np.sum(W.conj() * BV, axis=(0, 1))
 
 
-def truncation_corrections(system: PeriodicSystem, N: int, lam, V, W) -> np.ndarray:
+def truncation_corrections(system: PeriodicSystem, N: int, lam, V, W, denom=None) -> np.ndarray:
     """First-order truncation corrections of Hill eigenvalues.
 
     Parameters
@@ -132,6 +146,8 @@ def truncation_corrections(system: PeriodicSystem, N: int, lam, V, W) -> np.ndar
         Raw (unfolded) eigenvalues to correct.
     V, W : ndarray, shape (2N+1, s, m)
         Their right and left (pencil) eigenvectors, exponential basis.
+    denom : ndarray, shape (m,), optional
+        ``w^H B v`` of the pairs, if already computed (:func:`pencil_denominators`).
 
     Returns
     -------
@@ -142,7 +158,8 @@ def truncation_corrections(system: PeriodicSystem, N: int, lam, V, W) -> np.ndar
     A, Bf, H = _full_B(system)
     if H == 0:
         return np.zeros(len(lam), dtype=complex)
-    denom = _wbv(system, N, V, W)
+    if denom is None:
+        denom = pencil_denominators(system, N, V, W)
     with np.errstate(all="ignore"):
         d = _layer_correction(A, Bf, H, N, system.omega, lam, V, W, denom, 1)
     d[~np.isfinite(d)] = np.inf

@@ -30,7 +30,7 @@ import time
 import numpy as np
 
 from .result import STABILITY_TOL
-from .sweep import CROSSINGS, FAILED, evaluate_point
+from .sweep import CROSSINGS, FAILED, WarmStarts, evaluate_point
 
 __all__ = ["DEFAULT_ROW_XTOL", "ROW_SCAN_ROWS", "ROW_SUBROWS", "ROW_COLUMNS"]
 
@@ -139,35 +139,25 @@ class _RowProbe:
         self.uncertified = 0
         self.cpu = 0.0
         self.scale = (float(scale[0]) or 1.0, float(scale[1]) or 1.0)
-        self._warm = method == "hill" and "harmonics" not in options and "guess" not in options
-        self._seen = []  # (x / sx, y / sy) of good evaluations
-        self._results = []  # and their results
+        self._starts = WarmStarts(method, options, self.scale)  # good evaluations at self.tol
         self._own = {}  # point -> its own last good result (refine starts there)
-
-    def _guess(self, x, y):
-        if not (self._warm and self._seen):
-            return None
-        pts = np.asarray(self._seen)
-        d = np.abs(pts[:, 0] - x / self.scale[0]) + np.abs(pts[:, 1] - y / self.scale[1])
-        return self._results[int(np.argmin(d))]
 
     def __call__(self, x, y):
         key = (float(x), float(y))
         hit = self.memo.get(key)
         if hit is not None:
             return hit
-        return self._evaluate(key, self.tol, self._guess(*key))
+        return self._evaluate(key, self.tol, self._starts.options(self.options, key))
 
     def refine(self, x, y, tol):
         """Evaluate ``(x, y)`` again at the tighter ``tol`` (warm-started at
         its own truncation); the memo keeps the refined value."""
         key = (float(x), float(y))
-        guess = self._own.get(key) if self._warm else None
-        return self._evaluate(key, tol, guess)
+        own = self._own.get(key) if self._starts.enabled else None
+        return self._evaluate(key, tol, self.options if own is None else {**self.options, "guess": own})
 
-    def _evaluate(self, key, tol, guess):
+    def _evaluate(self, key, tol, options):
         c0 = time.process_time()
-        options = self.options if guess is None else {**self.options, "guess": guess}
         record, reason, result = evaluate_point(self.factory, key[0], key[1], self.method, tol, options)
         self.cpu += time.process_time() - c0
         self.evaluations += 1
@@ -181,8 +171,7 @@ class _RowProbe:
             elif harmonics > 0:
                 self._own[key] = result
                 if tol == self.tol:
-                    self._seen.append((key[0] / self.scale[0], key[1] / self.scale[1]))
-                    self._results.append(result)
+                    self._starts.add(key, result)
             value = (growth - STABILITY_TOL * result.omega, code, abs(theta), record,
                      (np.asarray(result.exponents), float(result.omega)))
         self.memo[key] = value

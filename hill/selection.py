@@ -45,7 +45,7 @@ import numpy as np
 
 from .hill_matrix import HillSpectrum
 
-__all__ = ["select_exponents", "central_classes", "Selection"]
+__all__ = ["select_exponents", "central_classes", "harmonic_energy", "shifted_copy", "Selection"]
 
 #: Eigenvectors whose centroid is within this many harmonics of zero are the
 #: "central" ones used to locate the gap in fractional centroids; each class
@@ -69,13 +69,21 @@ class Selection:
         self.centroid = centroid
 
 
-def _energies(spec: HillSpectrum, n_dof: int) -> np.ndarray:
+def harmonic_energy(V: np.ndarray, n_dof: int) -> np.ndarray:
     """Per-eigenvector energy in each harmonic and coordinate, normalised.
 
-    Uses the displacement part (first ``n_dof`` state components).
-    Returns shape ``(n_eig, 2N+1, n_dof)``.
+    Parameters
+    ----------
+    V : ndarray, shape (2N+1, s, m)
+        Eigenvectors, harmonic blocks ``k = -N..N``.
+    n_dof : int
+        Number of displacement coordinates (the first state components used).
+
+    Returns
+    -------
+    ndarray, shape (m, 2N+1, n_dof)
     """
-    Q = spec.eigenvectors[:, :n_dof, :]
+    Q = V[:, :n_dof, :]
     e = np.abs(Q) ** 2
     e = np.transpose(e, (2, 0, 1))
     tot = e.sum(axis=(1, 2), keepdims=True)
@@ -102,7 +110,7 @@ def select_exponents(spec: HillSpectrum, s: int, n_dof: int, omega: float) -> Se
     Selection
     """
     N = spec.harmonics
-    energy = _energies(spec, n_dof)
+    energy = harmonic_energy(spec.eigenvectors, n_dof)
     k = np.arange(-N, N + 1)
     centroid = energy.sum(axis=2) @ k
     lo, hi = _window(centroid)
@@ -122,17 +130,37 @@ def _is_copy(lam_i, V_i, lam_j, V_j, omega: float) -> bool:
     m = int(np.round((lam_i.imag - lam_j.imag) / omega))
     if abs(lam_i - lam_j - 1j * m * omega) > DUPLICATE_EXPONENT_TOL * omega:
         return False
-    K = V_j.shape[0]
-    if abs(m) >= K:
+    if abs(m) >= V_j.shape[0]:
         return False
-    shifted = np.zeros_like(V_j)
-    if m >= 0:
-        shifted[: K - m] = V_j[m:]
-    else:
-        shifted[-m:] = V_j[: K + m]
+    shifted = shifted_copy(V_j, m)
     num = abs(np.vdot(shifted.ravel(), V_i.ravel()))
     den = np.linalg.norm(shifted) * np.linalg.norm(V_i)
     return bool(den > 0 and num / den >= DUPLICATE_OVERLAP)
+
+
+def shifted_copy(Y: np.ndarray, m: int) -> np.ndarray:
+    """Harmonic blocks of the copy ``(lam + i m omega, Y_{k+m})`` of an eigenvector.
+
+    Parameters
+    ----------
+    Y : ndarray, shape (2N+1, ...)
+        Harmonic blocks ``k = -N..N`` (first axis).
+    m : int
+        Shift; blocks moved past the truncation are dropped, new ones zero.
+
+    Returns
+    -------
+    ndarray, same shape as ``Y``
+    """
+    out = np.zeros_like(Y)
+    K = Y.shape[0]
+    if abs(m) >= K:
+        return out
+    if m >= 0:
+        out[: K - m] = Y[m:]
+    else:
+        out[-m:] = Y[: K + m]
+    return out
 
 
 def _window(centroid: np.ndarray) -> tuple[float, float]:

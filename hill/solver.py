@@ -7,10 +7,10 @@ import warnings
 
 import numpy as np
 
-from .correction import eigenvalue_conditions, truncation_corrections
+from .correction import eigenvalue_conditions, pencil_denominators, truncation_corrections
 from .hill_matrix import hill_spectrum
 from .result import ConvergenceWarning, FloquetResult, canonical_exponents, exponent_distance
-from .selection import central_classes, select_exponents
+from .selection import central_classes, harmonic_energy, select_exponents, shifted_copy
 from .selection import DUPLICATE_EXPONENT_TOL as DUPLICATE_TOL
 from .structured import Chain, fit_harmonics, mean_start, ritz_pairs, solve_structured
 from .system import PeriodicSystem
@@ -137,7 +137,6 @@ def _solve(system: PeriodicSystem, N: int, start=None, chain=None, timings=None,
         found = _structured_eigenpairs(system, N, start, chain, tol)
         if found is None and N > MIN_HARMONICS:
             _tick(timings, "structured-failed", t0)
-            t0 = time.perf_counter()
             fresh = _dense(system, MIN_HARMONICS, timings)["start"]
             t0 = time.perf_counter()
             found = _structured_eigenpairs(system, N, fresh, chain, tol)
@@ -199,7 +198,7 @@ def _structured_eigenpairs(system, N, start, chain, tol=0.0):
         raw, V, W = _with_partners(sol, partner)
         if raw.size != s:
             return None
-        energy = _structured_energy(V, system.n)
+        energy = harmonic_energy(V, system.n)
         centroid = energy.sum(axis=2) @ np.arange(-N, N + 1)
         if central_classes(raw, V, centroid, omega):
             break
@@ -218,14 +217,13 @@ def _structured_eigenpairs(system, N, start, chain, tol=0.0):
     dist = np.abs(copies - raw[:, None, None])
     dist[np.arange(s), np.arange(s), K - 1] = np.inf
     gap = dist.reshape(s, -1).min(axis=1)
-    from .correction import _wbv
-
     _, Q, Z = _with_partners(sol, partner, "Q", "Z")
+    denom = pencil_denominators(system, N, V, W)
     with np.errstate(all="ignore"):
-        dlam = chain.truncation_correction(raw, Q, Z, _wbv(system, N, V, W), N)
+        dlam = chain.truncation_correction(raw, Q, Z, denom, N)
     dlam[~np.isfinite(dlam)] = np.inf
     remainder = np.concatenate([sol.remainder, sol.remainder[partner]])
-    return raw, V, W, energy, centroid, gap, "centroid-window", "structured", dlam, remainder
+    return raw, V, W, energy, centroid, gap, "centroid-window", "structured", dlam, remainder, denom
 
 
 def _with_partners(sol, partner, *fields):
@@ -265,19 +263,6 @@ def _splice(sol, idx, part):
     )
 
 
-def _shift(Y, m: int):
-    """Harmonic blocks of the copy ``(lam + i m omega, Y_{k+m})``: ``Y`` moved ``m`` blocks down."""
-    out = np.zeros_like(Y)
-    K = Y.shape[0]
-    if abs(m) >= K:
-        return out
-    if m >= 0:
-        out[: K - m] = Y[m:]
-    else:
-        out[-m:] = Y[: K + m]
-    return out
-
-
 def _repair_starts(chain, N, raw, V, centroid, n_solved, partner, starts, starts_v, omega):
     """New starts for the solved eigenpairs that broke the class check, or None.
 
@@ -314,7 +299,7 @@ def _repair_starts(chain, N, raw, V, centroid, n_solved, partner, starts, starts
             continue
         keep = j if k == i else i
         m = int(np.round((raw[keep] - starts[k]).imag / omega))
-        s_lam, s_vec = starts[k] + 1j * m * omega, _shift(starts_v[:, :, k], m)
+        s_lam, s_vec = starts[k] + 1j * m * omega, shifted_copy(starts_v[:, :, k], m)
         gap = abs(raw[keep] - s_lam)
         sigma = 0.5 * (raw[keep] + s_lam) if gap > 1e-6 * omega else raw[keep] + 1e-3 * omega * (1 + 1j)
         theta, Y = ritz_pairs(chain, N, sigma, np.stack([V[:, :nq, keep], s_vec], axis=2), steps=RITZ_STEPS)
@@ -338,7 +323,7 @@ def _repair_starts(chain, N, raw, V, centroid, n_solved, partner, starts, starts
         m = int(np.floor(centroid[j] - lo))
         if abs(m) > N:
             return None
-        new[int(j)] = (raw[j] + 1j * m * omega, _shift(V[:, :nq, j], m))
+        new[int(j)] = (raw[j] + 1j * m * omega, shifted_copy(V[:, :nq, j], m))
     return new or None
 
 
@@ -375,24 +360,19 @@ def _conjugate_plan(lam0, omega):
     return solve, np.flatnonzero(has[solve])
 
 
-def _structured_energy(V, n_dof):
-    e = np.abs(V[:, :n_dof, :]) ** 2
-    e = np.transpose(e, (2, 0, 1))
-    tot = e.sum(axis=(1, 2), keepdims=True)
-    tot[tot == 0] = 1.0
-    return e / tot
-
-
-def _finish(system, N, raw, V, W, energy, centroid, gap, rule, solver, dlam=None, remainder=None, timings=None):
+def _finish(system, N, raw, V, W, energy, centroid, gap, rule, solver, dlam=None, remainder=None, denom=None,
+            timings=None):
     """Truncation correction, rounding and reporting data of selected eigenpairs."""
     t0 = time.perf_counter()
+    if denom is None:
+        denom = pencil_denominators(system, N, V, W)
     if dlam is None:
-        dlam = truncation_corrections(system, N, raw, V, W)
+        dlam = truncation_corrections(system, N, raw, V, W, denom)
     # rounding: eps * |pencil| * condition number of each eigenvalue, at most
     # the sqrt(eps) sensitivity of a (2x2) Jordan block
     eps = np.finfo(float).eps
     scale = _pencil_scale(system, N)
-    kappa = eigenvalue_conditions(system, N, V, W)
+    kappa = eigenvalue_conditions(system, N, V, W, denom)
     with np.errstate(invalid="ignore", over="ignore"):
         rounding = np.minimum(ROUNDING_FACTOR * eps * scale * kappa, np.sqrt(eps) * scale)
     if remainder is not None:
@@ -633,20 +613,23 @@ def analyze(
         raise ValueError(f"max_harmonics must be a positive integer, got {max_harmonics!r}")
     max_harmonics = int(max_harmonics)
     N_start = min(max(MIN_HARMONICS, 2 * H), max_harmonics)  # every truncation within max_harmonics
-    with np.errstate(over="ignore", invalid="ignore"):
-        scale = _pencil_scale(system, max(max_harmonics, harmonics if isinstance(harmonics, (int, np.integer)) else 0))
-    if not scale <= MAX_PENCIL_SCALE:
-        raise ValueError(
-            f"the Hill matrix of this system has entries of size {scale:.3g} (omega = {system.omega:.3g}), "
-            f"beyond {MAX_PENCIL_SCALE:.0e}, where the eigensolvers overflow; rescale time or the coefficients"
-        )
-    if harmonics is not None and not isinstance(harmonics, bool) and isinstance(harmonics, (int, np.integer)):
-        rows = s * (2 * int(harmonics) + 1)
+    if harmonics is not None:
+        if isinstance(harmonics, bool) or not isinstance(harmonics, (int, np.integer)) or harmonics < 1:
+            raise ValueError(f"harmonics must be a positive integer, got {harmonics!r}")
+        harmonics = int(harmonics)
+        rows = s * (2 * harmonics + 1)
         if rows > MAX_ROWS:
             raise ValueError(
                 f"harmonics={harmonics} makes a Hill matrix of {rows} rows ({16e-9 * rows**2:.3g} GB), "
                 f"more than the {MAX_ROWS} rows any eigensolver here can take"
             )
+    with np.errstate(over="ignore", invalid="ignore"):
+        scale = _pencil_scale(system, max(max_harmonics, harmonics or 0))
+    if not scale <= MAX_PENCIL_SCALE:
+        raise ValueError(
+            f"the Hill matrix of this system has entries of size {scale:.3g} (omega = {system.omega:.3g}), "
+            f"beyond {MAX_PENCIL_SCALE:.0e}, where the eigensolvers overflow; rescale time or the coefficients"
+        )
 
     start = None
     if isinstance(guess, FloquetResult):
@@ -679,9 +662,7 @@ def analyze(
         return _solve(system, N, start, chain, timings, tol)
 
     if harmonics is not None:
-        if isinstance(harmonics, bool) or not isinstance(harmonics, (int, np.integer)) or harmonics < 1:
-            raise ValueError(f"harmonics must be a positive integer, got {harmonics!r}")
-        runs = [level(int(harmonics), start)]
+        runs = [level(harmonics, start)]
         consistent = True
     elif H == 0:
         # constant coefficients: every truncation is exact

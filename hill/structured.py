@@ -45,6 +45,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg
 
 from .system import PeriodicSystem
 
@@ -615,11 +616,11 @@ def ritz_pairs(chain: Chain, N: int, sigma: complex, Y0, steps: int = 2):
         Cr = np.einsum("ai,rab->rib", Zq.conj(), CZ)  # projected C_r, (R, g, g)
         g = Cr.shape[1]
         if chain.P == 2:
-            theta, c = _generalized_eig(Cr[0], -Cr[1])
+            theta, c = scipy.linalg.eig(Cr[0], -Cr[1])
         else:  # quadratic: companion [[0, I], [-C0, -C1]] v = lam [[I, 0], [0, C2]] v
             A = np.block([[np.zeros((g, g)), np.eye(g)], [-Cr[0], -Cr[1]]])
             B = np.block([[np.eye(g), np.zeros((g, g))], [np.zeros((g, g)), Cr[2]]])
-            theta, c = _generalized_eig(A, B)
+            theta, c = scipy.linalg.eig(A, B)
             c = c[:g]
     ok = np.isfinite(theta)
     theta, c = theta[ok], c[:, ok]
@@ -627,12 +628,6 @@ def ritz_pairs(chain: Chain, N: int, sigma: complex, Y0, steps: int = 2):
     Y = Y / np.linalg.norm(Y.reshape(K * n, -1), axis=0)
     order = np.argsort(np.abs(theta - sigma))
     return theta[order], Y[:, :, order]
-
-
-def _generalized_eig(A, B):
-    import scipy.linalg
-
-    return scipy.linalg.eig(A, B)
 
 
 def _broadcast(f, b):

@@ -41,6 +41,7 @@ __all__ = [
     "evaluate_point",
     "run_points",
     "limit_blas_threads",
+    "WarmStarts",
 ]
 
 #: Crossing names, indexed by the integer code stored in charts.
@@ -234,6 +235,58 @@ class SerialExecutor(Executor):
 def default_workers() -> int:
     """Number of worker processes of the default executor: all local cores."""
     return os.cpu_count() or 1
+
+
+class WarmStarts:
+    """Results of evaluated points, to warm-start a new point from the nearest one.
+
+    Parameters
+    ----------
+    method : str
+        Floquet method; only Hill results carry start data.
+    options : dict
+        Analyzer options; a fixed ``harmonics`` or an explicit ``guess``
+        turns warm starts off.
+    scale : (float, float), optional
+        Axis units for the distance (``|dx| / sx + |dy| / sy``).
+    """
+
+    def __init__(self, method: str, options: dict, scale=(1.0, 1.0)):
+        self.enabled = method == "hill" and "harmonics" not in options and "guess" not in options
+        self.scale = np.asarray(scale, float)
+        self._points: list = []
+        self._results: list = []
+
+    def add(self, point, result) -> None:
+        """Keep ``result`` (a converged result of ``point``) as a start.
+
+        Parameters
+        ----------
+        point : (float, float)
+        result : hill.FloquetResult
+        """
+        if self.enabled:
+            self._points.append(np.asarray(point, float) / self.scale)
+            self._results.append(result)
+
+    def options(self, options: dict, point) -> dict:
+        """``options`` with ``guess`` the result of the nearest kept point (if any).
+
+        Parameters
+        ----------
+        options : dict
+            Analyzer options of the new evaluation.
+        point : (float, float)
+            Where it is.
+
+        Returns
+        -------
+        dict
+        """
+        if not (self.enabled and self._points):
+            return options
+        d = np.abs(np.asarray(self._points) - np.asarray(point, float) / self.scale).sum(axis=1)
+        return {**options, "guess": self._results[int(np.argmin(d))]}
 
 
 def _die_with_parent() -> None:

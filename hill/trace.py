@@ -69,7 +69,7 @@ import numpy as np
 from .result import STABILITY_TOL
 from .row_tracer import (DEFAULT_ROW_XTOL, MAX_ROOT_ITERATIONS, ROW_COLUMNS, ROW_SCAN_ROWS, ROW_SUBROWS,
                          _gather, _trace_rows)
-from .sweep import CROSSINGS, FAILED, SerialExecutor, check_method, default_workers, evaluate_point
+from .sweep import CROSSINGS, FAILED, SerialExecutor, WarmStarts, check_method, default_workers, evaluate_point
 
 __all__ = ["Boundary", "BoundaryList", "trace_boundaries", "crossings_parity_mask"]
 
@@ -290,15 +290,7 @@ class _Indicator:
         self.memo: dict[tuple[float, float], tuple[float, int, float, bool, float]] = {}
         self.evaluations = 0
         self.unconverged = 0
-        self._warm = method == "hill" and "harmonics" not in options and "guess" not in options
-        self._points: list[tuple[float, float]] = []
-        self._results: list = []
-
-    def _options(self, key):
-        if not (self._warm and self._points):
-            return self.options
-        d = np.abs(np.asarray(self._points) - np.asarray(key)).sum(axis=1)
-        return {**self.options, "guess": self._results[int(np.argmin(d))]}
+        self._starts = WarmStarts(method, options)
 
     def real(self, z) -> tuple[float, float]:
         p = self.origin + self.scale * np.asarray(z, float)
@@ -314,12 +306,12 @@ class _Indicator:
         if hit is not None:
             return hit
         x, y = self.real(key)
-        record, reason, result = evaluate_point(self.factory, x, y, self.method, self.tol, self._options(key))
+        record, reason, result = evaluate_point(self.factory, x, y, self.method, self.tol,
+                                                self._starts.options(self.options, key))
         self.evaluations += 1
         growth, _, code, theta, _, _, _, failed = record
-        if self._warm and result is not None and not failed:
-            self._points.append(key)
-            self._results.append(result)
+        if result is not None and not failed:
+            self._starts.add(key, result)
         if result is None:
             value = (math.nan, FAILED, math.nan, True, math.nan)
         else:

@@ -15,7 +15,7 @@ import scipy.special
 
 import floquet_ref
 import hill
-from hill.correction import _wbv, truncation_corrections
+from hill.correction import pencil_denominators, truncation_corrections
 from hill.hill_matrix import hill_spectrum
 from hill.structured import Chain, mean_start, solve_structured
 from hill.solver import _structured_eigenpairs
@@ -63,7 +63,7 @@ def test_eigenpairs_equal_the_dense_decomposition_of_the_same_truncation(s):
     assert d.max() < 1e-12
     # the polynomial-form correction is the first-order-form one, to rounding
     a = truncation_corrections(s, N, sol.eigenvalues, sol.V, sol.W)
-    b = chain.truncation_correction(sol.eigenvalues, sol.Q, sol.Z, _wbv(s, N, sol.V, sol.W), N)
+    b = chain.truncation_correction(sol.eigenvalues, sol.Q, sol.Z, pencil_denominators(s, N, sol.V, sol.W), N)
     assert np.abs(a - b).max() <= 1e-9 * np.abs(a).max()
 
 
