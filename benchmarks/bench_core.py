@@ -131,7 +131,7 @@ def chart_sweep(nx, ny, ys=None):
     ny = Y.size
     where = "offset 0-10 deg" if ys is None else f"offset {', '.join(f'{y:g}' for y in Y)} deg"
     print(f"## Fig. 4(d) chart as a sweep: {nx} x {ny} points, f0 0.05-4, {where}, c_d = 0.004, tol 1e-8\n")
-    from hill.chart import driveline_factory
+    from hill.models import driveline_factory
 
     fac = driveline_factory(hill.Driveline(c_d=0.004), x="f0", y="offset_deg")
     systems = [[fac(f, y) for f in F] for y in Y]  # built once: the model is not what is timed

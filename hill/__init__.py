@@ -12,7 +12,8 @@ from . import models
 from .models import Driveline, ValidityWarning
 from . import examples, koopman, resonance
 from .forced import ForcedResponse, ResonanceWarning, driveline_forced_response, forced_response
-from .chart import StabilityChart, driveline_factory, stability_chart
+from .chart import StabilityChart, stability_chart
+from .models import driveline_factory
 from .trace import Boundary, trace_boundaries
 
 __all__ = [

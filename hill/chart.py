@@ -8,18 +8,18 @@ the dominant crossing per cell, failures with their reasons, the axes, the
 fixed parameters, the method, its settings and the timings, and saves and
 loads itself bit-for-bit.
 
-Factories shipped here: :func:`driveline_factory` (the driveline of
-:mod:`hill.models.driveline` over two of its parameters) and
-:class:`MathieuFactory` (the damped Mathieu equation, a reference case).
-Any picklable callable works the same way.
+This module is generic: it imports no model code.  The shipped factories
+(:func:`hill.models.driveline_factory`, :class:`hill.models.MathieuFactory`,
+:class:`hill.models.TwoDofFactory`) live in :mod:`hill.models.factories`;
+any picklable callable works the same way.  Their old names here
+(``hill.chart.driveline_factory``, ``DrivelineFactory``, ``MathieuFactory``,
+``DRIVELINE_PARAMETERS``) still resolve, lazily, for old scripts.
 """
 
 from __future__ import annotations
 
 import json
-import math
 import os
-import warnings
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
@@ -27,43 +27,15 @@ import numpy as np
 
 from .result import STABILITY_TOL
 from .sweep import CROSSINGS, FAILED, check_method, run_points
-from .system import PeriodicSystem
 
 __all__ = [
     "StabilityChart",
     "stability_chart",
-    "driveline_factory",
-    "DrivelineFactory",
-    "MathieuFactory",
-    "DRIVELINE_PARAMETERS",
     "CROSSINGS",
 ]
 
-#: A traced boundary is named after a predicted resonance (or the whirl
-#: speed) when its root lies within this fraction of ``max(f0, 1)`` of it.
-LABEL_TOLERANCE = 0.04
-
-#: Axes whose zero is the aligned, unloaded shaft: a boundary is labelled
-#: whirl only if its root lies at zero of such an axis (within WHIRL_ZERO,
-#: in the axis' units).
-WHIRL_FREE_AXES = ("offset_deg", "delta_deg", "gamma_deg", "tau_frac")
-WHIRL_ZERO = 1e-6
-
 #: Format tag written into saved charts.
 CHART_FORMAT = "hill.StabilityChart/1"
-
-#: Parameters a :class:`DrivelineFactory` can put on an axis or fix, with
-#: their meaning.
-DRIVELINE_PARAMETERS = {
-    "f0": "ND shaft speed",
-    "offset_deg": "offset misalignment delta = -gamma, degrees",
-    "delta_deg": "input misalignment delta, degrees",
-    "gamma_deg": "output misalignment gamma, degrees",
-    "tau_frac": "load torque as a fraction of tau_max",
-    "c_d": "external (mid-span damper) damping",
-    "r_d": "external-to-internal damping ratio c_d / xi_v",
-}
-
 
 def _readonly(a) -> np.ndarray:
     a = np.array(a, copy=True)
@@ -365,7 +337,8 @@ def stability_chart(
     factory : callable
         ``factory(x, y) -> hill.PeriodicSystem``.  Must be picklable for a
         process pool (a module-level function or an object such as
-        :func:`driveline_factory` returns; not a closure or lambda).
+        :func:`hill.models.driveline_factory` returns; not a closure or
+        lambda).
     x, y : (str, array_like)
         Name and values of each axis; ``x`` is the horizontal one.
     method : {"hill", "monodromy"}
@@ -423,234 +396,36 @@ def stability_chart(
     )
 
 
-# -------------------------------------------------------------- factories
-@dataclass(frozen=True)
-class DrivelineFactory:
-    """A picklable ``factory(x, y)`` building driveline systems (see :func:`driveline_factory`).
-
-    Attributes
-    ----------
-    driveline : hill.models.Driveline
-        Base model; the axis parameters (and ``fixed``) override it.
-    x, y : str
-        Axis parameter names, keys of :data:`DRIVELINE_PARAMETERS`.
-    settings : tuple of (str, float)
-        Further parameters fixed on top of ``driveline`` (e.g. ``f0`` when
-        speed is not an axis).
-    """
-
-    driveline: Any
-    x: str = "f0"
-    y: str = "offset_deg"
-    settings: tuple = ()
-
-    def __post_init__(self):
-        for name in (self.x, self.y) + tuple(k for k, _ in self.settings):
-            if name not in DRIVELINE_PARAMETERS:
-                raise ValueError(f"unknown driveline parameter {name!r}; use one of {sorted(DRIVELINE_PARAMETERS)}")
-        if self.x == self.y:
-            raise ValueError(f"x and y must differ, both are {self.x!r}")
-        names = {self.x, self.y} | {k for k, _ in self.settings}
-        if "f0" not in names:
-            raise ValueError("f0 is neither an axis nor fixed; pass f0=... to driveline_factory")
-        if {"offset_deg"} & names and {"delta_deg", "gamma_deg"} & names:
-            raise ValueError("offset_deg fixes delta and gamma together; do not combine it with delta_deg/gamma_deg")
-        if {"c_d", "r_d"} <= names:
-            raise ValueError("c_d and r_d are the same parameter; give only one")
-
-    def model(self, x: float, y: float):
-        """The :class:`~hill.models.Driveline` at ``(x, y)`` and the speed ``f0``.
-
-        The axis values and the fixed ``settings`` are applied to the base
-        ``driveline``: ``offset_deg`` sets ``delta = radians(offset_deg)``
-        and ``gamma = -delta``; ``delta_deg`` and ``gamma_deg`` set one
-        angle each; ``r_d`` sets ``c_d = r_d * xi_v``; ``tau_frac`` sets
-        ``tau = tau_frac * tau_max`` (after the other changes).  The model's
-        :class:`~hill.models.driveline.ValidityWarning` is suppressed here.
-
-        Parameters
-        ----------
-        x : float
-            Value of the horizontal-axis parameter ``self.x`` (in the units
-            of :data:`DRIVELINE_PARAMETERS`, angles in degrees).
-        y : float
-            Value of the vertical-axis parameter ``self.y``.
-
-        Returns
-        -------
-        driveline : hill.models.Driveline
-            The base model with the changes applied.
-        f0 : float
-            ND shaft speed, from an axis or from ``settings``.
-
-        Raises
-        ------
-        ValueError
-            If the changed parameters are invalid for
-            :class:`~hill.models.Driveline` (e.g. a negative ``c_d``).
-        """
-        values = dict(self.settings)
-        values[self.x] = float(x)
-        values[self.y] = float(y)
-        d = self.driveline
-        from .models.driveline import misalignment_angles
-
-        changes: dict[str, float] = misalignment_angles(values)
-        if "c_d" in values:
-            changes["c_d"] = values["c_d"]
-        if "r_d" in values:
-            changes["c_d"] = values["r_d"] * d.xi_v
-        with warnings.catch_warnings():
-            # the paper itself plots tau = tau_max (Figs. 8d, 9d), the edge of
-            # the model's validity range; the chart records tau_frac instead
-            from .models.driveline import ValidityWarning
-
-            warnings.simplefilter("ignore", ValidityWarning)
-            if changes:
-                d = d.replace(**changes)
-            if "tau_frac" in values:
-                d = d.replace(tau=values["tau_frac"] * d.tau_max)
-        return d, values["f0"]
-
-    def __call__(self, x: float, y: float) -> PeriodicSystem:
-        """The periodic system (Eq. 18b) at ``(x, y)``."""
-        d, f0 = self.model(x, y)
-        return d.system(f0)
-
-    def label(self, boundary) -> str:
-        """Name the zone a traced boundary belongs to: predictor plus eigenvector.
-
-        Only when ``f0`` is an axis.  The curve's *root* is its point of
-        smallest other parameter (tongues open from zero misalignment or
-        torque).  The label is ``"whirl"`` if the root lies within
-        :data:`LABEL_TOLERANCE` of the nominal whirl speed ``f_w`` (Eq. 24)
-        and, when the other axis is a misalignment angle or the torque, at
-        zero of it: whirl is an instability of the aligned, unloaded shaft,
-        and a zone that closes above zero misalignment is a parametric one
-        even above ``f_w`` (on Fig. 4(d) the (f_phi+f2)/2 zone touches down
-        at 1.6 deg, f0 = 2.07, above the whirl zone, which misalignment
-        closes at 1.2 deg).  Otherwise the candidates are the Eq. 28 speeds
-        (:func:`hill.resonance.predict`, ``k <= 2``) within that distance of
-        the root; the system is analysed at the root and the resonant energy
-        shares of the crossing exponent's eigenvector
-        (:func:`hill.resonance.verify.mode_shares`) pick the candidate whose
-        modes carry the most of it (ties: lower order, then nearer speed).
-        The result is ``"formula, families"`` (e.g.
-        ``"(f_phi+f1)/2, torsion-bending"``), or empty if no candidate is
-        near.
-
-        Parameters
-        ----------
-        boundary : hill.trace.Boundary
-
-        Returns
-        -------
-        str
-        """
-        if "f0" not in (self.x, self.y) or len(boundary.points) == 0:
-            return ""
-        k = 0 if self.x == "f0" else 1
-        root = boundary.points[np.argmin(boundary.points[:, 1 - k])]
-        f0 = float(root[k])
-        model, _ = self.model(*root)
-        tolerance = LABEL_TOLERANCE * max(f0, 1.0)
-        try:
-            f_w = model.replace(delta=0.0, gamma=0.0, tau=0.0).whirl_speeds().f_w
-        except Exception:  # the label is a convenience; never fail on it
-            f_w = math.inf
-        other = self.y if k == 0 else self.x
-        at_zero = other not in WHIRL_FREE_AXES or abs(float(root[1 - k])) <= WHIRL_ZERO
-        if abs(f0 - f_w) < tolerance and at_zero:
-            return "whirl"
-        from .resonance import predict
-        from .resonance.verify import mode_shares
-
-        table = predict(model, (max(f0 - 2 * tolerance, 1e-3), f0 + 2 * tolerance), k_max=2)
-        rows = [r for r in table.rows if abs(r.f0 - f0) < tolerance]
-        if not rows:
-            return ""
-        score = {}
-        try:
-            from .result import ConvergenceWarning
-            from .solver import analyze
-
-            system = self(*root)
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", ConvergenceWarning)
-                result = analyze(system, tol=1e-6)
-            shares = dict(mode_shares(result, system, table.modes))
-            score = {id(r): sum(shares.get(m, 0.0) for m in r.modes) for r in rows}
-        except Exception:  # fall back on the nearest speed
-            pass
-        row = min(rows, key=lambda r: (-round(score.get(id(r), 0.0), 2), r.order or 0, abs(r.f0 - f0)))
-        return f"{row.formula}, {row.families}"
-
-    @property
-    def fixed(self) -> dict:
-        """Every parameter of the base model, plus the fixed settings and axis names."""
-        import dataclasses
-
-        out = {f.name: getattr(self.driveline, f.name) for f in dataclasses.fields(self.driveline)}
-        out.update(dict(self.settings))
-        out["x"], out["y"] = self.x, self.y
-        out["tau_max"] = self.driveline.tau_max
-        return out
+#: Names that moved to :mod:`hill.models.factories`, kept resolvable here
+#: (lazily, by :func:`__getattr__`) for old scripts.
+_MOVED = ("driveline_factory", "DrivelineFactory", "MathieuFactory", "DRIVELINE_PARAMETERS")
 
 
-def driveline_factory(driveline=None, x: str = "f0", y: str = "offset_deg", **fixed) -> DrivelineFactory:
-    """A picklable factory over two driveline parameters.
+def __getattr__(name: str):
+    """Old names of the factories, kept for old scripts: resolved from :mod:`hill.models.factories`.
+
+    ``hill.chart.driveline_factory``, ``DrivelineFactory``, ``MathieuFactory``
+    and ``DRIVELINE_PARAMETERS`` moved to :mod:`hill.models.factories`
+    (exported by :mod:`hill.models`); the import happens only when one of
+    them is asked for, so this module itself imports no model code.
 
     Parameters
     ----------
-    driveline : hill.models.Driveline, optional
-        Base model (default: the paper's Sec. 4 parameters,
-        ``Driveline()``).
-    x, y : str
-        Axis parameters, keys of :data:`DRIVELINE_PARAMETERS`: ``f0``,
-        ``offset_deg``, ``delta_deg``, ``gamma_deg``, ``tau_frac``, ``c_d``,
-        ``r_d``.
-    **fixed : float
-        Further parameters of the same list held fixed, e.g. ``tau_frac=0.5``
-        or ``f0=1.2`` (``f0`` is required when it is not an axis).
+    name : str
+        Attribute asked for.
 
     Returns
     -------
-    DrivelineFactory
-        ``factory(x, y) -> PeriodicSystem`` with ``omega = 2 f0``.
+    object
+        The object of that name in :mod:`hill.models.factories`.
 
     Raises
     ------
-    ValueError
-        On an unknown or conflicting parameter, or if ``f0`` is nowhere.
+    AttributeError
+        For any other name.
     """
-    if driveline is None:
-        from .models import Driveline
+    if name in _MOVED:
+        import importlib
 
-        driveline = Driveline()
-    return DrivelineFactory(driveline, x, y, tuple(sorted((k, float(v)) for k, v in fixed.items())))
-
-
-@dataclass(frozen=True)
-class MathieuFactory:
-    """The damped Mathieu equation ``x'' + 2 zeta x' + (a - 2 q cos 2t) x = 0``.
-
-    A reference factory with axes ``(q, a)``: for ``zeta = 0`` the
-    transition curves are ``scipy.special.mathieu_a`` / ``mathieu_b``.
-
-    Attributes
-    ----------
-    zeta : float
-        Damping ratio (default 0).
-    """
-
-    zeta: float = 0.0
-
-    def __call__(self, q: float, a: float) -> PeriodicSystem:
-        """The system at ``(q, a)``, ``omega = 2``."""
-        return PeriodicSystem.from_fourier(
-            2.0, M=[[1.0]], C=[[2.0 * self.zeta]], K={0: [[a]], 1: ([[-2.0 * q]], [[0.0]])})
-
-    @property
-    def fixed(self) -> dict:
-        """``{"zeta": zeta}``."""
-        return {"zeta": self.zeta}
+        return getattr(importlib.import_module("hill.models.factories"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -519,7 +519,7 @@ def _system_axes(args):
 
 def _driveline_axes(args, command: str):
     """Factory and axes from the driveline options (exactly two ranges)."""
-    from .chart import driveline_factory
+    from .models import driveline_factory
 
     if getattr(args, "x", None) is not None or getattr(args, "y", None) is not None:
         raise CliError("--x and --y go with --system; for the driveline give two parameters as ranges")

@@ -77,7 +77,7 @@ PARAMETERS = {
     "xi_v": ("ND internal (material) loss factor", 0.004),
 }
 
-#: Parameters that may be chart or trace axes (those of hill.chart.DRIVELINE_PARAMETERS).
+#: Parameters that may be chart or trace axes (those of hill.models.DRIVELINE_PARAMETERS).
 SWEEPABLE = ("f0", "offset_deg", "delta_deg", "gamma_deg", "tau_frac", "c_d")
 
 

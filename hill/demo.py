@@ -125,8 +125,8 @@ def fig4d(out: Path, grid=CHART_GRID, progress: bool = True, trace=True):
     (StabilityChart, ResonanceTable, list of Boundary)
     """
     from . import plotting
-    from .chart import driveline_factory, stability_chart
-    from .models import Driveline
+    from .chart import stability_chart
+    from .models import Driveline, driveline_factory
     from .resonance import predict
 
     base = Driveline(c_d=0.004)

@@ -37,7 +37,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .chart import StabilityChart, driveline_factory, stability_chart
+from .chart import StabilityChart, stability_chart
+from .models import driveline_factory
 
 __all__ = ["PANELS", "Panel", "PanelResult", "make_figures", "zones", "main"]
 

@@ -219,7 +219,8 @@ import numpy as np
 
 import hill
 from hill import plotting
-from hill.chart import driveline_factory, stability_chart
+from hill.chart import stability_chart
+from hill.models import driveline_factory
 from hill.figures import zones
 from hill.resonance import predict
 

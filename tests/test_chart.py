@@ -16,7 +16,8 @@ import pytest
 from scipy.special import mathieu_a, mathieu_b
 
 import hill
-from hill.chart import MathieuFactory, StabilityChart, driveline_factory, stability_chart
+from hill.chart import StabilityChart, stability_chart
+from hill.models import MathieuFactory, driveline_factory
 from hill.sweep import SerialExecutor, limit_blas_threads
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -153,7 +154,8 @@ def test_blas_limit_runs():
 
 SWEEP_SCRIPT = textwrap.dedent("""
     import sys, numpy as np
-    from hill.chart import MathieuFactory, stability_chart
+    from hill.chart import stability_chart
+    from hill.models import MathieuFactory
     from hill.sweep import SerialExecutor
     chart = stability_chart(MathieuFactory(), ("q", np.linspace(0.1, 3, 80)), ("a", np.linspace(-1, 9, 25)),
                             executor=SerialExecutor(), cache=sys.argv[1], progress=False, chunk_size=8)
@@ -199,7 +201,8 @@ def test_killed_sweep_resumes(tmp_path, seed):
 
 POOL_SCRIPT = textwrap.dedent("""
     import sys, numpy as np
-    from hill.chart import MathieuFactory, stability_chart
+    from hill.chart import stability_chart
+    from hill.models import MathieuFactory
     chart = stability_chart(MathieuFactory(), ("q", np.linspace(0.1, 3, 60)), ("a", np.linspace(-1, 9, 40)),
                             cache=sys.argv[1], progress=False, chunk_size=4)
 """)

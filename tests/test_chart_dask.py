@@ -3,7 +3,8 @@
 import numpy as np
 from distributed import Client, LocalCluster
 
-from hill.chart import MathieuFactory, stability_chart
+from hill.chart import stability_chart
+from hill.models import MathieuFactory
 from hill.sweep import SerialExecutor
 
 

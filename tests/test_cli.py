@@ -19,8 +19,9 @@ import pytest
 import scipy.special
 
 import hill
-from hill.chart import MathieuFactory, StabilityChart, stability_chart
+from hill.chart import StabilityChart, stability_chart
 from hill.cli import EXAMPLES, build_parser, main
+from hill.models import MathieuFactory
 from hill.sweep import SerialExecutor
 
 MATHIEU_JSON = {"omega": 2.0, "M": [[1.0]], "K": {"0": [[1.0]], "1": {"cos": [[-2.0]], "sin": [[0.0]]}}}

@@ -10,7 +10,8 @@ from scipy.special import mathieu_a, mathieu_b
 
 import floquet_ref
 import hill
-from hill.chart import MathieuFactory, stability_chart
+from hill.chart import stability_chart
+from hill.models import MathieuFactory
 from hill.sweep import SerialExecutor
 from hill.trace import Boundary, _root, trace_boundaries
 
@@ -381,7 +382,7 @@ def test_rows_labels_with_a_local_labeler_and_a_failing_one():
 def torsion_bending_tongue():
     # The first torsion-bending zone of Fig. 4(d), (f_phi+f1)/2 at f0 = 0.5624
     # (Eq. 29), in a window around it.
-    from hill.chart import driveline_factory
+    from hill.models import driveline_factory
 
     fac = driveline_factory(c_d=0.004)
     return fac, trace_boundaries(fac, (0.50, 0.64), (0.0, 10.0), algorithm="rows", rows=(4, 1), columns=16,

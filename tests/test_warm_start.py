@@ -5,7 +5,7 @@ import pytest
 
 import floquet_ref
 import hill
-from hill.chart import driveline_factory
+from hill.models import driveline_factory
 
 from .references import mathieu, random_system, wrapped_error
 
