@@ -10,7 +10,10 @@ live here:
   (:data:`DRIVELINE_PARAMETERS`), with a labeller for traced boundaries;
 * :class:`MathieuFactory` - the damped Mathieu equation, a reference case.
 
-Every factory has ``fixed`` (its fixed parameters, recorded in charts).
+Every factory has ``fixed`` (its fixed parameters, recorded in charts) and
+``axes`` (the names of its two arguments); the driveline factory also has
+``hints(x_range, y_range)``, the predicted resonance locations as points of
+the chart.
 """
 
 from __future__ import annotations
@@ -55,6 +58,18 @@ DRIVELINE_PARAMETERS = {
     "r_d": "external-to-internal damping ratio c_d / xi_v",
 }
 
+def _top_points(speeds, x_range, y_range, speed_on_x: bool = True) -> list[tuple[float, float]]:
+    """Sorted unique points ``(s, y_hi)`` (or ``(x_hi, s)``) for the speeds strictly inside their range."""
+    (x0, x1), (y0, y1) = (float(v) for v in x_range), (float(v) for v in y_range)
+    lo, hi = (x0, x1) if speed_on_x else (y0, y1)
+    points = set()
+    for s in speeds:
+        s = float(s)
+        if math.isfinite(s) and lo < s < hi:
+            points.add((s, y1) if speed_on_x else (x1, s))
+    return sorted(points)
+
+
 # ------------------------------------------------------------- driveline
 @dataclass(frozen=True)
 class DrivelineFactory:
@@ -89,6 +104,11 @@ class DrivelineFactory:
             raise ValueError("offset_deg fixes delta and gamma together; do not combine it with delta_deg/gamma_deg")
         if {"c_d", "r_d"} <= names:
             raise ValueError("c_d and r_d are the same parameter; give only one")
+
+    @property
+    def axes(self) -> tuple[str, str]:
+        """``(x, y)``: the parameter names of the two arguments, e.g. ``("f0", "offset_deg")``."""
+        return (self.x, self.y)
 
     def model(self, x: float, y: float):
         """The :class:`~hill.models.Driveline` at ``(x, y)`` and the speed ``f0``.
@@ -144,6 +164,46 @@ class DrivelineFactory:
         """The periodic system (Eq. 18b) at ``(x, y)``."""
         d, f0 = self.model(x, y)
         return d.system(f0)
+
+    def hints(self, x_range, y_range) -> list[tuple[float, float]]:
+        """Predicted resonance locations, as points ``(x, y)`` of the chart.
+
+        Only when ``f0`` is an axis.  The candidates are the Eq. 28 speeds
+        of :func:`hill.resonance.predict` (orders ``k <= 2``) for the model
+        at the top of the other axis (misalignment and torque do not enter
+        the prediction; the damping does), strictly inside the ``f0``
+        range.  Each is placed on the far edge of the other axis, where
+        tongues opening from zero misalignment or torque are widest:
+        ``(f0_r, y_range[1])`` when ``f0`` is ``x``, ``(x_range[1], f0_r)``
+        when it is ``y``.
+
+        Parameters
+        ----------
+        x_range : (float, float)
+            ``(lo, hi)`` of the horizontal-axis parameter ``self.x``.
+        y_range : (float, float)
+            ``(lo, hi)`` of the vertical-axis parameter ``self.y``.
+
+        Returns
+        -------
+        list of (float, float)
+            Sorted, without duplicates; empty if ``f0`` is not an axis or the
+            prediction fails (hints are an aid; this method never raises on
+            account of the model or the predictor).
+        """
+        if "f0" not in (self.x, self.y):
+            return []
+        try:
+            from ..resonance import predict
+
+            (x0, x1), (y0, y1) = (float(v) for v in x_range), (float(v) for v in y_range)
+            on_x = self.x == "f0"
+            lo, hi = (x0, x1) if on_x else (y0, y1)
+            model, _ = self.model(0.5 * (x0 + x1), y1) if on_x else self.model(x1, 0.5 * (y0 + y1))
+            rows = predict(model, (max(lo, 0.0), hi)).rows
+            return _top_points([r.f0 for r in rows], x_range, y_range, speed_on_x=on_x)
+        except Exception:  # hints are an optimisation; never fail on them
+            return []
 
     def label(self, boundary) -> str:
         """Name the zone a traced boundary belongs to: predictor plus eigenvector.
@@ -269,6 +329,11 @@ class MathieuFactory:
     """
 
     zeta: float = 0.0
+
+    @property
+    def axes(self) -> tuple[str, str]:
+        """``("q", "a")``."""
+        return ("q", "a")
 
     def __call__(self, q: float, a: float) -> PeriodicSystem:
         """The system at ``(q, a)``, ``omega = 2``."""
