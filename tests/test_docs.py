@@ -82,7 +82,7 @@ def test_api_page_documents_the_public_api(built):
                  "hill.resonance.predict", "hill.resonance.verify", "hill.resonance.ResonanceTable.verify",
                  "hill.resonance.ResonanceTable.to_markdown", "hill.chart.stability_chart",
                  "hill.chart.StabilityChart.load", "hill.models.driveline_factory",
-                 "hill.models.DrivelineFactory.hints",
+                 "hill.models.DrivelineFactory.hints", "hill.models.TwoDofFactory",
                  "hill.trace.trace_boundaries", "hill.cli.main"):
         assert f'id="{name}"' in text, name
 

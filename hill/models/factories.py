@@ -8,12 +8,14 @@ live here:
 * :func:`driveline_factory` / :class:`DrivelineFactory` - the driveline of
   :mod:`hill.models.driveline` over two of its parameters
   (:data:`DRIVELINE_PARAMETERS`), with a labeller for traced boundaries;
-* :class:`MathieuFactory` - the damped Mathieu equation, a reference case.
+* :class:`MathieuFactory` - the damped Mathieu equation, a reference case;
+* :class:`TwoDofFactory` - a damped two-degree-of-freedom system with a
+  periodic stiffness, which has principal *and* sum-combination zones.
 
 Every factory has ``fixed`` (its fixed parameters, recorded in charts) and
-``axes`` (the names of its two arguments); the driveline factory also has
-``hints(x_range, y_range)``, the predicted resonance locations as points of
-the chart.
+``axes`` (the names of its two arguments); the driveline and two-DOF
+factories also have ``hints(x_range, y_range)``, the predicted resonance
+locations as points of the chart.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ __all__ = [
     "DrivelineFactory",
     "driveline_factory",
     "MathieuFactory",
+    "TwoDofFactory",
     "DRIVELINE_PARAMETERS",
 ]
 
@@ -57,6 +60,11 @@ DRIVELINE_PARAMETERS = {
     "c_d": "external (mid-span damper) damping",
     "r_d": "external-to-internal damping ratio c_d / xi_v",
 }
+
+#: Orders ``k`` of the first-order resonance conditions ``omega = S / k``
+#: that :meth:`TwoDofFactory.hints` reports.
+TWO_DOF_ORDERS = (1, 2)
+
 
 def _top_points(speeds, x_range, y_range, speed_on_x: bool = True) -> list[tuple[float, float]]:
     """Sorted unique points ``(s, y_hi)`` (or ``(x_hi, s)``) for the speeds strictly inside their range."""
@@ -344,3 +352,134 @@ class MathieuFactory:
     def fixed(self) -> dict:
         """``{"zeta": zeta}``."""
         return {"zeta": self.zeta}
+
+
+# --------------------------------------------------------------- two DOF
+@dataclass(frozen=True)
+class TwoDofFactory:
+    """Two coupled oscillators with a periodic stiffness, over ``(omega, eps)``.
+
+    The system is ``q'' + C q' + K(t) q = 0`` with ``q`` of size two,
+
+    * ``C = 2 zeta diag(w1, w2)`` (modal damping ratio ``zeta``),
+    * ``K(t) = diag(w1^2, w2^2) + eps K1 cos(omega t)``, with the full
+      symmetric ``K1 = [[w1^2, w1 w2], [w1 w2, w2^2]]``.
+
+    The diagonal of ``K1`` drives the principal parametric resonances
+    ``omega ~ 2 w_i / k``; its off-diagonal coupling drives the
+    sum-combination resonance ``omega ~ (w1 + w2) / k`` (a symmetric
+    coupling gives no difference-combination zone at first order).  The
+    zones open from ``eps = 0`` (width ``O(eps^k)``) once the excitation
+    beats the damping, so ``eps`` is the vertical axis of a chart and
+    ``omega`` the horizontal one.
+
+    Attributes
+    ----------
+    w1, w2 : float
+        Natural frequencies of the two oscillators (> 0, finite; defaults
+        1.0 and 2.3, so no zone of order ``k <= 2`` coincides with another).
+    zeta : float
+        Damping ratio of both (>= 0, finite; default 0.01).
+
+    Raises
+    ------
+    ValueError
+        On a non-finite or non-positive frequency or a negative or
+        non-finite damping ratio; the message names the parameter.
+    """
+
+    w1: float = 1.0
+    w2: float = 2.3
+    zeta: float = 0.01
+
+    def __post_init__(self):
+        for name, positive in (("w1", True), ("w2", True), ("zeta", False)):
+            value = getattr(self, name)
+            try:
+                if isinstance(value, (bool, np.bool_)):
+                    raise TypeError
+                number = float(value)
+            except (TypeError, ValueError):
+                raise ValueError(f"{name} must be a real number, got {value!r}") from None
+            if not math.isfinite(number):
+                raise ValueError(f"{name} must be finite, got {value!r}")
+            if positive and number <= 0:
+                raise ValueError(f"{name} must be positive, got {value!r}")
+            if not positive and number < 0:
+                raise ValueError(f"{name} must be non-negative, got {value!r}")
+            object.__setattr__(self, name, number)
+
+    @property
+    def axes(self) -> tuple[str, str]:
+        """``("omega", "eps")``."""
+        return ("omega", "eps")
+
+    def matrices(self, eps: float):
+        """The constant matrices of the system at excitation depth ``eps``.
+
+        Parameters
+        ----------
+        eps : float
+            Excitation depth (the factor of ``K1``).
+
+        Returns
+        -------
+        M, C, K0, Kc : ndarray, shape (2, 2)
+            Mass (identity), damping, mean stiffness and the cosine
+            amplitude ``eps K1`` of the stiffness.
+        """
+        w1, w2 = self.w1, self.w2
+        K1 = np.array([[w1 * w1, w1 * w2], [w1 * w2, w2 * w2]])
+        return (np.eye(2), 2.0 * self.zeta * np.diag([w1, w2]), np.diag([w1 * w1, w2 * w2]),
+                float(eps) * K1)
+
+    def __call__(self, omega: float, eps: float) -> PeriodicSystem:
+        """The system at excitation frequency ``omega`` and depth ``eps``."""
+        M, C, K0, Kc = self.matrices(eps)
+        return PeriodicSystem.from_fourier(omega, M=M, C=C, K={0: K0, 1: (Kc, np.zeros((2, 2)))})
+
+    def resonances(self) -> list[tuple[float, str]]:
+        """First-order resonance frequencies with their formulas, for ``k`` in ``TWO_DOF_ORDERS``.
+
+        Returns
+        -------
+        list of (float, str)
+            ``(omega, formula)`` sorted by ``omega``: the principal zones
+            ``2 w1 / k``, ``2 w2 / k`` and the sum combination
+            ``(w1 + w2) / k``.
+        """
+        out = []
+        for k in TWO_DOF_ORDERS:
+            div = "" if k == 1 else f"/{k}"
+            out += [(2.0 * self.w1 / k, f"2 w1{div}"), (2.0 * self.w2 / k, f"2 w2{div}"),
+                    ((self.w1 + self.w2) / k, f"(w1+w2){div}")]
+        return sorted(out)
+
+    def hints(self, x_range, y_range) -> list[tuple[float, float]]:
+        """Predicted resonance locations ``(omega_r, y_range[1])`` (first-order theory).
+
+        The speeds of :meth:`resonances` strictly inside ``x_range``, each at
+        the top of the ``eps`` range, where the zones are widest.
+
+        Parameters
+        ----------
+        x_range : (float, float)
+            ``(lo, hi)`` of ``omega``.
+        y_range : (float, float)
+            ``(lo, hi)`` of ``eps``.
+
+        Returns
+        -------
+        list of (float, float)
+            Sorted, without duplicates (coinciding zones give one point);
+            empty on malformed ranges (never raises).
+        """
+        try:
+            return _top_points([w for w, _ in self.resonances()], x_range, y_range)
+        except Exception:  # hints are an aid; never fail on them
+            return []
+
+    @property
+    def fixed(self) -> dict:
+        """``{"w1": w1, "w2": w2, "zeta": zeta}``."""
+        return {"w1": self.w1, "w2": self.w2, "zeta": self.zeta}
