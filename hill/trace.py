@@ -66,6 +66,8 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
+from .continuation.results import (Boundary, BoundaryList, _crossing_count, _distance_to_polyline, _extend_ends,
+                                   crossings_parity_mask)
 from .result import STABILITY_TOL
 from .row_tracer import (DEFAULT_ROW_XTOL, MAX_ROOT_ITERATIONS, ROW_COLUMNS, ROW_SCAN_ROWS, ROW_SUBROWS,
                          _gather, _trace_rows)
@@ -133,146 +135,6 @@ DUPLICATE_FRACTION = 0.8
 
 #: Distance (unit square) within which a point lies "on" another curve.
 DUPLICATE_DISTANCE = 1e-3
-
-
-# ------------------------------------------------------------------ results
-@dataclass(frozen=True, eq=False)
-class Boundary:
-    """One traced transition curve.
-
-    Attributes
-    ----------
-    points : ndarray, shape (m, 2)
-        ``(x, y)`` along the curve; each point is a root of the indicator in
-        one parameter (see ``corrected``) to ``xtol``.
-    crossing : str
-        Most frequent type of the multiplier leaving the unit circle along
-        the curve: ``"+1"``, ``"-1"`` or ``"complex"``.
-    theta : float
-        Median angle (radians, in [0, pi]) of that multiplier over the points
-        of the dominant crossing type.
-    label : str
-        Zone label (from the factory's ``label`` method or the ``labeler``
-        argument; empty if none).
-    closed : bool
-        Whether the curve closes on itself.
-    ends : tuple of str
-        How each end stopped: ``"edge"`` (on the domain boundary),
-        ``"lost"`` (step underflow) or ``"closed"``.
-    corrected : ndarray of int8, shape (m,)
-        Which parameter (0 for x, 1 for y) was solved for at each point.
-    crossings : ndarray of int8, shape (m,)
-        Crossing code per point (index into :data:`hill.sweep.CROSSINGS`).
-    thetas : ndarray, shape (m,)
-        Multiplier angle per point, from the unstable side of the root.
-    info : dict
-        ``evaluations``, ``unconverged`` (points where the analysis missed
-        its tolerance; their growth rate was still used), ``seed``.
-    """
-
-    points: np.ndarray
-    crossing: str
-    theta: float
-    label: str = ""
-    closed: bool = False
-    ends: tuple = ()
-    corrected: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int8))
-    crossings: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int8))
-    thetas: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    info: Mapping[str, Any] = field(default_factory=dict)
-
-    def __post_init__(self):
-        for name in ("points", "corrected", "crossings", "thetas"):
-            a = np.array(getattr(self, name), copy=True)
-            a.setflags(write=False)
-            object.__setattr__(self, name, a)
-        object.__setattr__(self, "ends", tuple(self.ends))
-        object.__setattr__(self, "info", dict(self.info))
-
-    @property
-    def x(self) -> np.ndarray:
-        """First coordinate of the points."""
-        return self.points[:, 0]
-
-    @property
-    def y(self) -> np.ndarray:
-        """Second coordinate of the points."""
-        return self.points[:, 1]
-
-    def with_label(self, label: str) -> "Boundary":
-        """A copy with another label.
-
-        Parameters
-        ----------
-        label : str
-            The new zone label (e.g. ``"(f_phi+f1)/2, torsion-bending"``).
-
-        Returns
-        -------
-        Boundary
-        """
-        import dataclasses
-
-        return dataclasses.replace(self, label=str(label))
-
-    def __repr__(self) -> str:
-        return (f"Boundary({len(self.points)} points, crossing={self.crossing!r}, "
-                f"theta={self.theta:.3f}, label={self.label!r}, closed={self.closed})")
-
-
-class BoundaryList(list):
-    """The list of :class:`Boundary` returned by :func:`trace_boundaries`, with its context.
-
-    Parameters
-    ----------
-    boundaries : iterable of Boundary
-        The traced curves.
-    scan : hill.chart.StabilityChart
-        The coarse scan that seeded the tracing (its axis names are taken as
-        ``x_name`` and ``y_name``).
-    x_range, y_range : (float, float)
-        The traced domain.
-    evaluations : int
-        Floquet evaluations in total (scan plus tracing).
-    timings : mapping
-        ``scan``, ``trace`` and ``wall`` seconds, ``workers``.
-    settings : mapping
-        The tracing settings.
-
-    Attributes
-    ----------
-    scan : hill.chart.StabilityChart
-    x_name, y_name : str
-    x_range, y_range : tuple of float
-    evaluations : int
-    timings : dict
-    settings : dict
-    """
-
-    def __init__(self, boundaries, scan, x_range, y_range, evaluations, timings, settings):
-        super().__init__(boundaries)
-        self.scan = scan
-        self.x_name, self.y_name = scan.x_name, scan.y_name
-        self.x_range, self.y_range = tuple(x_range), tuple(y_range)
-        self.evaluations = int(evaluations)
-        self.timings = dict(timings)
-        self.settings = dict(settings)
-
-    def stable_mask(self, x, y) -> np.ndarray:
-        """Verdict on a grid implied by the scan and the traced curves.
-
-        See :func:`crossings_parity_mask`.
-
-        Parameters
-        ----------
-        x : array_like, shape (nx,)
-        y : array_like, shape (ny,)
-
-        Returns
-        -------
-        ndarray of bool, shape (ny, nx)
-        """
-        return crossings_parity_mask(self, self.scan, x, y)
 
 
 # ------------------------------------------------------------- evaluation
@@ -579,109 +441,6 @@ def _trace_seed(factory, seed, frame, method, tol, options, h0, xtol):
 
 
 # --------------------------------------------------------------- geometry
-def _segments_intersect(p1, p2, q1, q2) -> np.ndarray:
-    """Vectorised proper intersection of segments p1-p2 (m,2) with q1-q2 (k,2): (m,k) bool."""
-    def cross(o, a, b):
-        return (a[..., 0] - o[..., 0]) * (b[..., 1] - o[..., 1]) - (a[..., 1] - o[..., 1]) * (b[..., 0] - o[..., 0])
-    P1, P2 = p1[:, None, :], p2[:, None, :]
-    Q1, Q2 = q1[None, :, :], q2[None, :, :]
-    d1 = cross(Q1, Q2, P1)
-    d2 = cross(Q1, Q2, P2)
-    d3 = cross(P1, P2, Q1)
-    d4 = cross(P1, P2, Q2)
-    return ((d1 > 0) != (d2 > 0)) & ((d3 > 0) != (d4 > 0))
-
-
-def _crossing_count(a, b, polylines) -> np.ndarray:
-    """Number of crossings of each segment a[i]-b[i] with the polylines."""
-    count = np.zeros(len(a), int)
-    for line in polylines:
-        if len(line) < 2:
-            continue
-        for start in range(0, len(a), 2000):
-            sl = slice(start, start + 2000)
-            count[sl] += _segments_intersect(a[sl], b[sl], line[:-1], line[1:]).sum(axis=1)
-    return count
-
-
-def _distance_to_polyline(points, line) -> np.ndarray:
-    if len(line) == 1:
-        return np.linalg.norm(points - line[0], axis=1)
-    a, b = line[:-1], line[1:]
-    ab = b - a
-    denom = np.maximum((ab**2).sum(axis=1), 1e-300)
-    t = np.clip(((points[:, None, :] - a[None]) * ab[None]).sum(axis=2) / denom[None], 0, 1)
-    proj = a[None] + t[..., None] * ab[None]
-    return np.linalg.norm(points[:, None, :] - proj, axis=2).min(axis=1)
-
-
-#: Curves ending on the domain edge are extended this far beyond it (unit
-#: square), so that grid points on the edge itself are counted correctly.
-EDGE_EXTENSION = 1e-6
-
-
-def _extend_ends(line):
-    if len(line) < 2:
-        return line
-    line = line.copy()
-    for end, prev in ((0, 1), (-1, -2)):
-        if np.any(np.abs(line[end] - 0.5) >= 0.5 - 1e-12):
-            d = line[end] - line[prev]
-            n = np.linalg.norm(d)
-            if n > 0:
-                line[end] = line[end] + EDGE_EXTENSION * d / n
-    return line
-
-
-def crossings_parity_mask(boundaries, scan, x, y) -> np.ndarray:
-    """Stable mask on a grid from a coarse scan and traced curves.
-
-    Each grid point takes the verdict of its nearest good scan point,
-    flipped once for every traced curve the straight segment between them
-    crosses.  Exact when the traced set is complete; a zone that no scan
-    edge brackets (narrower than the scan spacing everywhere) is missed.
-
-    Parameters
-    ----------
-    boundaries : sequence of Boundary
-    scan : hill.chart.StabilityChart
-    x : array_like, shape (nx,)
-    y : array_like, shape (ny,)
-
-    Returns
-    -------
-    ndarray of bool, shape (ny, nx)
-    """
-    x = np.asarray(x, float)
-    y = np.asarray(y, float)
-    x0, x1 = scan.x[0], scan.x[-1]
-    y0, y1 = scan.y[0], scan.y[-1]
-    sx, sy = (x1 - x0) or 1.0, (y1 - y0) or 1.0
-    X, Y = np.meshgrid((x - x0) / sx, (y - y0) / sy)
-    targets = np.column_stack([X.ravel(), Y.ravel()])
-    SX, SY = np.meshgrid((scan.x - x0) / sx, (scan.y - y0) / sy)
-    good = ~np.isnan(scan.growth.ravel())
-    anchors = np.column_stack([SX.ravel(), SY.ravel()])[good]
-    verdict = scan.stable.ravel()[good]
-    # nearest anchor on the scaled grid (regular spacing: round the index)
-    nx, ny = scan.x.size, scan.y.size
-    ix = np.clip(np.rint(targets[:, 0] * (nx - 1)), 0, nx - 1).astype(int) if nx > 1 else np.zeros(len(targets), int)
-    iy = np.clip(np.rint(targets[:, 1] * (ny - 1)), 0, ny - 1).astype(int) if ny > 1 else np.zeros(len(targets), int)
-    flat = iy * nx + ix
-    index_of = -np.ones(nx * ny, int)
-    index_of[np.flatnonzero(good)] = np.arange(good.sum())
-    nearest = index_of[flat]
-    missing = nearest < 0
-    if missing.any():
-        d = np.linalg.norm(targets[missing, None, :] - anchors[None], axis=2)
-        nearest[missing] = d.argmin(axis=1)
-    lines = [_extend_ends(np.column_stack([(b.points[:, 0] - x0) / sx, (b.points[:, 1] - y0) / sy]))
-             for b in boundaries]
-    flips = _crossing_count(anchors[nearest], targets, lines) % 2 == 1
-    stable = verdict[nearest] ^ flips
-    return stable.reshape(y.size, x.size)
-
-
 # ------------------------------------------------------------------ driver
 def _seeds(scan) -> list:
     """Scan edges whose ends have different verdicts, in the unit square."""
@@ -839,8 +598,15 @@ def trace_boundaries(
     from .chart import stability_chart
 
     check_method(method)
-    if algorithm not in ("continuation", "rows"):
-        raise ValueError(f"algorithm must be 'continuation' or 'rows', got {algorithm!r}")
+    if algorithm not in ("continuation", "rows", "critical"):
+        raise ValueError(f"algorithm must be 'continuation', 'rows' or 'critical', got {algorithm!r}")
+    if algorithm == "critical":
+        from .continuation.tracer import TraceSettings, trace_boundaries as trace_critical
+
+        settings = TraceSettings(scan=tuple(scan), **({"xtol": float(xtol)} if xtol is not None else {}))
+        return trace_critical(factory, x_range, y_range, names=None if names == ("x", "y") else names,
+                              settings=settings, method=method, tol=tol, options=options, executor=executor,
+                              progress=progress, labeler=labeler)
     (x0, x1), (y0, y1) = (map(float, x_range)), (map(float, y_range))
     if not (x1 > x0 and y1 > y0):
         raise ValueError(f"ranges must be increasing (lo, hi) pairs, got {x_range!r}, {y_range!r}")

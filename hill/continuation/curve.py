@@ -1,0 +1,333 @@
+"""One transition curve, followed by predictor-corrector continuation.
+
+A curve is the zero set of the bordered scalar ``g`` of
+:mod:`hill.trace.operator` (``F(w) = 0``):
+
+* a multiplier at ``+1`` or ``-1``: ``w = (u, v)``, the chart point in unit
+  coordinates, and ``F = Re g`` at ``lam = 0`` (integer or half-integer
+  harmonics; with symmetric bordering vectors ``g`` is real);
+* a complex pair ``exp(+-i theta)``: ``w = (u, v, t)`` with
+  ``t = theta / (omega T) ...`` the crossing frequency ``theta = t omega``,
+  and ``F = (Re g, Im g)`` at ``lam = i t omega``.
+
+The tangent is the null vector of the Jacobian ``dF/dw``, whose parameter
+columns are ``-y^H dT x`` with ``dT`` the change of the Hill operator
+between the factory's systems at ``w`` and ``w + h e_i`` (no
+factorisation), and whose ``t`` column is ``-i omega y^H T'(lam) x``.  The
+corrector is Newton's method on ``F = 0`` plus the pseudo-arclength
+condition, with Broyden updates of the Jacobian between its steps: one LU
+factorisation of ``T`` a step.  The step length follows the curvature
+measured by the corrector (chord deviation below ``chord``), and shrinks on a
+failed or too sharp step.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .operator import HillOperator, bordered_solve, symmetrize
+
+__all__ = ["BoundaryEquation", "Vertex", "follow", "correct"]
+
+#: Crossing kinds and the (half, real) structure of their equation.
+KINDS = {"+1": (False, True), "-1": (True, True), "complex": (False, False)}
+
+
+@dataclass
+class Vertex:
+    """A solved point of the boundary equation."""
+
+    w: np.ndarray  # unknowns (u, v[, t])
+    F: np.ndarray
+    g: complex
+    x: np.ndarray
+    y: np.ndarray
+    lam: complex
+    system: object
+    op: HillOperator
+    lu: tuple
+    J: np.ndarray | None = None
+    sensitivity: np.ndarray | None = None  # d Re(lam) / d(x, y) in parameter units
+    steps: int = 0
+    data: dict = field(default_factory=dict)
+
+
+class BoundaryEquation:
+    """``F(w) = 0`` of one crossing kind for a chart factory.
+
+    Parameters
+    ----------
+    factory : callable
+        ``factory(x, y) -> PeriodicSystem``.
+    origin, scale : (float, float)
+        Chart point ``p = origin + scale * (u, v)``.
+    kind : {"+1", "-1", "complex"}
+    N : int
+        Harmonics each side of the Hill operator.
+    fd_step : float
+        Unit-coordinate step of the coefficient differences in the Jacobian.
+    """
+
+    def __init__(self, factory, origin, scale, kind: str, N: int, fd_step: float = 1e-7):
+        if kind not in KINDS:
+            raise ValueError(f"unknown crossing kind {kind!r}")
+        self.factory = factory
+        self.origin = np.asarray(origin, float)
+        self.scale = np.asarray(scale, float)
+        self.kind = kind
+        self.half, self.real = KINDS[kind]
+        self.N = int(N)
+        self.fd_step = float(fd_step)
+        self.dim = 2 if self.real else 3
+        self.evaluations = 0  # LU factorisations
+        self.systems = 0  # factory calls
+
+    def point(self, w) -> tuple[float, float]:
+        p = self.origin + self.scale * np.asarray(w[:2], float)
+        return float(p[0]), float(p[1])
+
+    def _system(self, w):
+        self.systems += 1
+        return self.factory(*self.point(w))
+
+    def lam(self, w, omega: float) -> complex:
+        return 0.0 if self.real else 1j * float(w[2]) * omega
+
+    def evaluate(self, w, borders) -> Vertex:
+        """Solve the bordered system at ``w`` with bordering vectors ``(b, c)``."""
+        w = np.array(w, float)
+        try:
+            system = self._system(w)
+        except (ValueError, ArithmeticError, np.linalg.LinAlgError):
+            # outside the family's valid parameters: not a point of the curve
+            return Vertex(w, np.full(self.dim - 1, np.nan), complex("nan"), None, None, 0.0, None, None, None)
+        op = HillOperator(system, self.N, self.half)
+        lam = self.lam(w, system.omega)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # an exactly singular pivot is a root, not an error
+            g, x, y, lu = bordered_solve(op.matrix(lam), *borders)
+        self.evaluations += 1
+        return Vertex(w, self._F(g), g, x, y, lam, system, op, lu)
+
+    def _F(self, g) -> np.ndarray:
+        return np.array([g.real]) if self.real else np.array([g.real, g.imag])
+
+    def rebordered(self, v: Vertex, borders) -> Vertex:
+        """The same point solved with other bordering vectors (same factors)."""
+        import scipy.linalg
+
+        b, c = borders
+        u = scipy.linalg.lu_solve(v.lu, b, check_finite=False)
+        z = scipy.linalg.lu_solve(v.lu, c, trans=2, check_finite=False)
+        g = -1.0 / np.vdot(c, u)
+        return Vertex(v.w, self._F(g), g, -g * u, z / np.vdot(b, z), v.lam, v.system, v.op, v.lu)
+
+    def borders_from(self, v: Vertex, old=None):
+        """Bordering vectors ``(b, c)`` from the null vectors at ``v``, aligned with ``old``."""
+        b, c = v.y / np.linalg.norm(v.y), v.x / np.linalg.norm(v.x)
+        if self.real:
+            b, c = symmetrize(v.op, b), symmetrize(v.op, c)
+        if old is not None:
+            # keep the orientation (the sign of g) continuous along the curve
+            b = b * _phase(np.vdot(b, old[0]), self.real)
+            c = c * _phase(np.vdot(c, old[1]), self.real)
+        return b, c
+
+    def jacobian(self, v: Vertex) -> np.ndarray:
+        """``dF/dw`` at a solved point, and the exponent's sensitivity (stored on ``v``)."""
+        cols = []
+        for i in range(2):
+            h = self.fd_step
+            w = v.w.copy()
+            w[i] += h
+            try:
+                op_i = HillOperator(self._system(w), self.N, self.half)
+            except (ValueError, ArithmeticError, np.linalg.LinAlgError):
+                w[i] -= 2 * h  # at the family's edge: the backward difference
+                op_i = HillOperator(self._system(w), self.N, self.half)
+                h = -h
+            # y^H (T_i - T) x, split into the change of the coefficients and
+            # the change of the frequencies i nu omega (omega may be an axis)
+            # (lam = i t omega moves with omega too)
+            d_i, d_0 = op_i._powers(self.lam(w, op_i.system.omega)), v.op._powers(v.lam)
+            dX = op_i.X - v.op.X
+            form = sum(np.vdot(v.y, dX[p] @ (d_i[p] * v.x) + v.op.X[p] @ ((d_i[p] - d_0[p]) * v.x))
+                       for p in range(v.op.P))
+            cols.append(-form / h)
+        Tl_x = v.op.derivative(v.lam) @ v.x
+        if not self.real:
+            cols.append(-1j * v.system.omega * np.vdot(v.y, Tl_x))
+        dg = np.array(cols)
+        J = np.vstack([dg.real]) if self.real else np.vstack([dg.real, dg.imag])
+        # d lam = dg / (y^H T' x): first-order perturbation of the crossing exponent
+        denom = np.vdot(v.y, Tl_x)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            v.sensitivity = (dg[:2] / denom).real / self.scale
+        v.J = J
+        return J
+
+
+def _phase(s: complex, real: bool) -> complex:
+    if s == 0:
+        return 1.0
+    if real:
+        return 1.0 if s.real >= 0 else -1.0
+    return np.conj(s) / abs(s)
+
+
+def tangent(J: np.ndarray, previous=None) -> np.ndarray:
+    """Unit null vector of ``J`` ((d-1) x d), oriented along ``previous``."""
+    if J.shape[1] == 2:
+        t = np.array([-J[0, 1], J[0, 0]])
+    else:
+        t = np.cross(J[0], J[1])
+    norm = np.linalg.norm(t)
+    if not np.isfinite(norm) or norm == 0:
+        return np.full(J.shape[1], np.nan)
+    t = t / norm
+    if previous is not None and np.dot(t, previous) < 0:
+        t = -t
+    return t
+
+
+def correct(eq: BoundaryEquation, w0, J, borders, a, a0, xtol: float, max_steps: int):
+    """Newton (Broyden-updated) on ``F(w) = 0, a . w = a0`` from ``w0``.
+
+    Returns
+    -------
+    vertex : Vertex or None
+        The last point solved (None if the iteration left the real numbers).
+    converged : bool
+    """
+    J = np.array(J, float)
+    v = eq.evaluate(w0, borders)
+    for k in range(max_steps):
+        A = np.vstack([J, a])
+        r = np.concatenate([v.F, [np.dot(a, v.w) - a0]])
+        if not np.all(np.isfinite(A)) or not np.all(np.isfinite(r)):
+            return v, False
+        try:
+            dw = np.linalg.solve(A, -r)
+        except np.linalg.LinAlgError:
+            return v, False
+        nv = eq.evaluate(v.w + dw, borders)
+        if not np.all(np.isfinite(nv.F)):
+            return v, False
+        denom = float(np.dot(dw, dw))
+        if denom > 0:
+            J = J + np.outer(nv.F - v.F - J @ dw, dw) / denom
+        nv.steps = k + 1
+        v = nv
+        if not _inside(v.w, 0.05):
+            return v, False
+        if np.max(np.abs(dw)) <= xtol:
+            return v, True
+    return v, False
+
+
+@dataclass
+class FollowSettings:
+    chord: float
+    max_step: float
+    min_step: float
+    max_turn: float
+    xtol: float
+    max_points: int
+    max_newton: int = 6
+
+
+def _edge_hit(w, t, h):
+    """First domain edge the step ``w + s t`` (0 < s <= h) meets: (s, axis, value) or None."""
+    best = None
+    for i in range(2):
+        if t[i] > 0 and w[i] + h * t[i] > 1:
+            s, value = (1 - w[i]) / t[i], 1.0
+        elif t[i] < 0 and w[i] + h * t[i] < 0:
+            s, value = -w[i] / t[i], 0.0
+        else:
+            continue
+        if best is None or s < best[0]:
+            best = (s, i, value)
+    return best
+
+
+def follow(eq: BoundaryEquation, start: Vertex, borders, direction: int, h0: float,
+           settings: FollowSettings, stop=None):
+    """Follow the curve from a solved ``start`` in one direction.
+
+    Parameters
+    ----------
+    stop : callable, optional
+        ``stop(vertex) -> bool``; ends the branch (e.g. at another curve).
+
+    Returns
+    -------
+    vertices : list of Vertex
+        After ``start``.
+    end : str
+        ``"edge"``, ``"closed"``, ``"lost"`` or ``"length"``.
+    """
+    v = start
+    t = tangent(v.J) * direction
+    h = h0
+    out: list = []
+    while True:
+        if len(out) >= settings.max_points:
+            return out, "length"
+        if not np.all(np.isfinite(t)):
+            return out, "lost"
+        hit = _edge_hit(v.w, t, h)
+        if hit is not None:
+            s, axis, value = hit
+            a = np.zeros(eq.dim)
+            a[axis] = 1.0
+            if s <= settings.xtol:  # already on the edge, leaving it
+                return out, "edge"
+            nv, ok = correct(eq, v.w + s * t, v.J, borders, a, value, settings.xtol, settings.max_newton)
+            if ok and np.linalg.norm(nv.w[:2] - (v.w[:2] + s * t[:2])) <= 0.3 * max(s, settings.min_step) + settings.xtol:
+                nb = eq.borders_from(nv, borders)
+                nv = eq.rebordered(nv, nb)
+                eq.jacobian(nv)
+                out.append(nv)
+                return out, "edge"
+            h = 0.5 * min(h, s)
+            if h < settings.min_step:
+                return out, "lost"
+            continue
+        wp = v.w + h * t
+        nv, ok = correct(eq, wp, v.J, borders, t, float(np.dot(t, wp)), settings.xtol, settings.max_newton)
+        disp = float(np.linalg.norm(nv.w[:2] - wp[:2])) if ok else math.inf
+        if ok and disp <= 0.3 * h and _inside(nv.w):
+            nb = eq.borders_from(nv, borders)
+            nv2 = eq.rebordered(nv, nb)
+            nv2.steps = nv.steps
+            eq.jacobian(nv2)
+            nt = tangent(nv2.J, t)
+            turn = math.acos(max(-1.0, min(1.0, float(np.dot(nt, t))))) if np.all(np.isfinite(nt)) else math.pi
+            if turn <= settings.max_turn or h <= 4 * settings.min_step:
+                out.append(nv2)
+                borders, v, t = nb, nv2, nt
+                if stop is not None and stop(v):
+                    return out, "stopped"
+                # closed: back at the start, heading the way the branch left it
+                # (a tongue's other side passes near the start heading the other way)
+                t0 = tangent(start.J) * direction
+                if len(out) >= 3 and np.linalg.norm(v.w[:2] - start.w[:2]) < 1.5 * h and \
+                        np.dot(start.w[:2] - v.w[:2], t[:2]) > 0 and np.dot(t, t0) > math.cos(settings.max_turn):
+                    return out, "closed"
+                # chord deviation of a circle of curvature k over a step h is k h^2 / 8;
+                # the corrector's displacement from the tangent is k h^2 / 2
+                kappa = max(2 * disp / h**2, turn / h, 1e-12)
+                h = min(settings.max_step, 2 * h, max(0.5 * h, math.sqrt(8 * settings.chord / kappa)))
+                continue
+        h *= 0.5
+        if h < settings.min_step:
+            return out, "lost"
+
+
+def _inside(w, slack: float = 1e-9) -> bool:
+    return bool(np.all(w[:2] >= -slack) and np.all(w[:2] <= 1 + slack))

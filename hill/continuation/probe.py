@@ -1,0 +1,89 @@
+"""Cached, counted, warm-started Floquet analyses of a two-parameter family."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from ..result import ConvergenceWarning
+from ..sweep import ANALYZERS, WarmStarts, check_method
+
+__all__ = ["Probe"]
+
+
+class Probe:
+    """Full Floquet analyses of ``factory(x, y)``, one per point, kept.
+
+    Each new point is warm-started from the kept result nearest to it
+    (``analyze(..., guess=result)``), so that analyses along a curve or a
+    line cost a few Newton steps each.
+
+    Parameters
+    ----------
+    factory : callable
+        ``factory(x, y) -> PeriodicSystem``.
+    method : {"hill", "monodromy"}
+    tol : float
+        Requested accuracy of each analysis.
+    options : mapping, optional
+        Further analyzer keyword arguments.
+    scale : (float, float)
+        Axis units of the warm-start distance.
+
+    Attributes
+    ----------
+    evaluations : int
+        Analyses run (cache hits not counted).
+    unconverged : int
+        Analyses that missed ``tol`` (their result is still returned).
+    failures : dict
+        ``(x, y) -> reason`` of points whose system or analysis raised.
+    """
+
+    def __init__(self, factory, method: str = "hill", tol: float = 1e-8, options=None, scale=(1.0, 1.0)):
+        check_method(method)
+        self.factory, self.method, self.tol = factory, method, float(tol)
+        self.options = dict(options or {})
+        self._starts = WarmStarts(method, self.options, scale)
+        self._memo: dict = {}
+        self.evaluations = 0
+        self.unconverged = 0
+        self.failures: dict = {}
+
+    def __call__(self, x: float, y: float):
+        """The result at ``(x, y)`` (None if the system or its analysis raised)."""
+        key = (float(x), float(y))
+        if key in self._memo:
+            return self._memo[key]
+        self.evaluations += 1
+        result = None
+        try:
+            system = self.factory(*key)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", ConvergenceWarning)
+                result = ANALYZERS[self.method](system, self.tol, self._starts.options(self.options, key))
+        except Exception as exc:  # a bad point is recorded, never fatal to a trace
+            self.failures[key] = f"{type(exc).__name__}: {exc}"
+        if result is not None:
+            if not result.converged:
+                self.unconverged += 1
+            else:
+                self._starts.add(key, result)
+        self._memo[key] = result
+        return result
+
+    def stable(self, x: float, y: float):
+        """The verdict at ``(x, y)``: True, False, or None for a failed point."""
+        r = self(x, y)
+        return None if r is None else bool(r.stable)
+
+    def nearest(self, x: float, y: float):
+        """Kept result nearest ``(x, y)`` (or None)."""
+        if not self._memo:
+            return None
+        keys = [k for k, v in self._memo.items() if v is not None]
+        if not keys:
+            return None
+        d = np.abs(np.asarray(keys) - (x, y)).sum(axis=1)
+        return self._memo[keys[int(np.argmin(d))]]

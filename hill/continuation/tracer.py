@@ -1,0 +1,557 @@
+"""The boundary tracer: scan, seeds, continuation of the critical exponent, certification."""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+import warnings
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass
+from typing import Any, Callable, Mapping
+
+import numpy as np
+
+from ..result import STABILITY_TOL
+from .._threads import blas_threads_for
+from ..sweep import CROSSINGS, SerialExecutor, check_method, default_workers
+from .curve import BoundaryEquation, FollowSettings, correct, follow
+from .probe import Probe
+from .results import Boundary, BoundaryList, _crossing_count, _distance_to_polyline, _extend_ends
+
+__all__ = ["TraceSettings", "trace_boundaries"]
+
+
+@dataclass(frozen=True)
+class TraceSettings:
+    """What a user may tune in :func:`trace_boundaries` (unit-square units: fractions of the axis ranges).
+
+    Attributes
+    ----------
+    scan : (int, int)
+        Coarse scan ``(nx, ny)``; seeds are its edges with a change of
+        verdict (and the factory's predicted zones, see ``hints``).
+    chord : float
+        Largest deviation of a polyline chord from the curve, estimated
+        from the curvature the corrector measures.
+    max_step, min_step : float
+        Continuation step bounds; a branch whose step falls below
+        ``min_step`` ends as ``"lost"``.
+    max_turn_deg : float
+        Largest turn of the tangent over one step.
+    xtol : float
+        Newton tolerance of the corrector.
+    certify_every : int
+        A full Floquet analysis certifies every this many points (and each
+        end, and every point between two that disagree).
+    harmonics_margin : int
+        Harmonics added to the certified truncation for the traced equation.
+    hints : bool
+        Look for predicted zones (``factory.hints``) narrower than the scan.
+    max_points : int
+        Points per branch at most.
+    """
+
+    scan: tuple = (25, 9)
+    chord: float = 5e-5
+    max_step: float = 0.05
+    min_step: float = 1e-6
+    max_turn_deg: float = 20.0
+    xtol: float = 1e-10
+    certify_every: int = 4
+    harmonics_margin: int = 2
+    hints: bool = True
+    max_points: int = 4000
+
+    def __post_init__(self):
+        nx, ny = (int(n) for n in self.scan)
+        if nx < 2 or ny < 2:
+            raise ValueError(f"scan must be at least (2, 2), got {self.scan!r}")
+        for name in ("chord", "max_step", "min_step", "max_turn_deg", "xtol"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a positive number, got {v!r}")
+        if self.min_step >= self.max_step:
+            raise ValueError(f"min_step {self.min_step} must be below max_step {self.max_step}")
+        if int(self.certify_every) < 1 or int(self.max_points) < 2 or int(self.harmonics_margin) < 0:
+            raise ValueError("certify_every >= 1, max_points >= 2 and harmonics_margin >= 0 are required")
+
+
+#: A full analysis's exponent matches the traced one within this many omega
+#: (the Jordan-block rounding of two meeting exponents, sqrt(eps), with room).
+MATCH = 1e-6
+
+CERTIFIED, COVERED, UNVERIFIED = 0, 1, 2
+
+#: Half-width of the bracket that certifies a vertex the analysis at it cannot
+#: (unit-square units: 1e-7 of the axis ranges, below the 1e-6 accuracy asked
+#: of traced points and far above the corrector's tolerance).
+BRACKET = 1e-7
+
+
+def _canonical_target(kind: str, w, omega: float) -> complex:
+    if kind == "+1":
+        return 0.0
+    if kind == "-1":
+        return 0.5j * omega
+    return 1j * float(w[2]) * omega
+
+
+def _wrapped(lam: np.ndarray, target: complex, omega: float) -> np.ndarray:
+    d = lam - target
+    im = (d.imag + 0.5 * omega) % omega - 0.5 * omega
+    return np.abs(d.real + 1j * im)
+
+
+class _Tracer:
+    def __init__(self, factory, origin, scale, probe: Probe, settings: TraceSettings):
+        self.factory, self.probe, self.settings = factory, probe, settings
+        self.origin, self.scale = np.asarray(origin, float), np.asarray(scale, float)
+        self.follow = FollowSettings(chord=settings.chord, max_step=settings.max_step,
+                                     min_step=settings.min_step,
+                                     max_turn=math.radians(settings.max_turn_deg),
+                                     xtol=settings.xtol, max_points=settings.max_points)
+        self.factorisations = 0
+        self.systems = 0
+
+    def point(self, w):
+        p = self.origin + self.scale * np.asarray(w[:2], float)
+        return float(p[0]), float(p[1])
+
+    def analyse(self, w):
+        return self.probe(*self.point(w))
+
+    # ---------------------------------------------------------------- seed
+    def seed(self, wa, wb, axis: int):
+        """Solve the boundary on the scan edge ``wa`` (stable) - ``wb`` (unstable)."""
+        ra, rb = self.analyse(wa), self.analyse(wb)
+        if rb is None or ra is None or rb.method != "hill":
+            return None
+        for _ in range(3):
+            v = self._seed_try(wa, wb, axis, ra, rb)
+            if v is not None:
+                return v
+            # closer brackets by bisection on the verdict
+            wm = 0.5 * (np.asarray(wa) + np.asarray(wb))
+            rm = self.analyse(wm)
+            if rm is None:
+                return None
+            if rm.stable:
+                wa, ra = wm, rm
+            else:
+                wb, rb = wm, rm
+        return None
+
+    def _seed_try(self, wa, wb, axis, ra, rb):
+        omega = rb.omega
+        kind = rb.crossing
+        j = rb.dominant
+        lam_unf, Q = rb.info["start"]
+        lam_j = complex(lam_unf[j])
+        ga = ra.growth_rate
+        gb = rb.growth_rate
+        s = 0.5 if not (gb > ga) else float(np.clip(-ga / (gb - ga), 0.1, 0.9)) if ga < 0 else 0.25
+        w0 = (1 - s) * np.asarray(wa, float) + s * np.asarray(wb, float)
+        N = max(rb.harmonics, ra.harmonics or 0) + self.settings.harmonics_margin
+        eq = BoundaryEquation(self.factory, self.origin, self.scale, kind, N)
+        if kind == "+1":
+            shift = int(round(lam_j.imag / omega))
+        elif kind == "-1":
+            shift = int(round(lam_j.imag / omega - 0.5))
+        else:
+            shift = int(round(lam_j.imag / omega))
+            theta = lam_j.imag - shift * omega
+            w0 = np.append(w0, theta / omega)
+        v = self._start(eq, w0, Q[:, :, j], shift)
+        if v is None:
+            return None
+        a = np.zeros(eq.dim)
+        a[1 - axis] = 1.0
+        nv, ok = correct(eq, w0, v.J, v.data["borders"], a, float(w0[1 - axis]), self.settings.xtol, 8)
+        self._count(eq)
+        lo, hi = sorted((wa[axis], wb[axis]))
+        pad = 0.5 * (hi - lo)
+        if not ok or not (lo - pad <= nv.w[axis] <= hi + pad) or not _inside(nv.w):
+            return None
+        nb = eq.borders_from(nv, v.data["borders"])
+        nv = eq.rebordered(nv, nb)
+        eq.jacobian(nv)
+        nv.data["borders"] = nb
+        nv.data["eq"] = eq
+        return nv
+
+    def _start(self, eq, w0, Q, shift):
+        system = eq._system(w0)
+        from .operator import HillOperator
+
+        op = HillOperator(system, eq.N, eq.half)
+        vec = op.embed(Q, shift)
+        if not np.any(vec):
+            return None
+        borders = (vec / np.linalg.norm(vec), vec / np.linalg.norm(vec))
+        v = eq.evaluate(w0, borders)
+        for _ in range(2):  # two rounds of inverse iteration sharpen the borders
+            borders = eq.borders_from(v, borders)
+            v = eq.rebordered(v, borders)
+        eq.jacobian(v)
+        v.data["borders"] = borders
+        return v
+
+    def _count(self, eq):
+        self.factorisations += eq.evaluations
+        self.systems += eq.systems
+        eq.evaluations = eq.systems = 0
+
+    # --------------------------------------------------------------- trace
+    def trace(self, v0):
+        eq = v0.data["eq"]
+        plus, end_plus = follow(eq, v0, v0.data["borders"], +1, 0.2 * self.settings.max_step, self.follow)
+        if end_plus == "closed":
+            verts, ends = [v0] + plus, ("closed", "closed")
+        else:
+            minus, end_minus = follow(eq, v0, v0.data["borders"], -1, 0.2 * self.settings.max_step, self.follow)
+            verts, ends = minus[::-1] + [v0] + plus, (end_minus, end_plus)
+        self._count(eq)
+        return eq, verts, ends
+
+    # ------------------------------------------------------------- certify
+    def status(self, eq, v):
+        """(status, error bound) of a vertex, from full analyses.
+
+        At the vertex: the traced exponent must be on the imaginary axis
+        and every other one stable; the bound is ``(|Re lam| + error) /
+        |grad Re lam|``.  Where that analysis cannot decide (it missed its
+        tolerance, as at the Jordan block where two exponents of an
+        undamped system meet, or the gradient is not finite), the vertex is
+        bracketed instead: the verdicts at ``BRACKET`` either side along
+        the normal must differ, and the bound is that distance.
+        """
+        if "status" in v.data:
+            return v.data["status"]
+        r = self.analyse(v.w)
+        out = None
+        if r is not None and r.converged and r.method == "hill":
+            omega = r.omega
+            target = _canonical_target(eq.kind, v.w, omega)
+            d = _wrapped(r.exponents, target, omega)
+            near = d <= MATCH * omega + 10 * r.error_estimate
+            if eq.kind == "complex":
+                near |= _wrapped(r.exponents, np.conj(target), omega) <= MATCH * omega + 10 * r.error_estimate
+            if near.any():
+                others = r.exponents.real[~near]
+                slope = float(np.linalg.norm(v.sensitivity)) if v.sensitivity is not None else math.nan
+                if np.any(others > STABILITY_TOL * omega):
+                    out = (COVERED, math.nan)
+                elif math.isfinite(slope) and slope > 0:
+                    dev = float(np.max(np.abs(r.exponents.real[near]))) + r.error_estimate
+                    out = (CERTIFIED, dev / slope)
+            if r.harmonics is not None and r.harmonics + 1 > eq.N:
+                v.data["harmonics_short"] = r.harmonics
+        if out is None:
+            out = self._bracket(v)
+        v.data["status"] = out
+        return out
+
+    def _bracket(self, v):
+        n = v.J[0, :2] if v.J is not None else np.array([np.nan, np.nan])
+        norm = float(np.linalg.norm(n))
+        if not (math.isfinite(norm) and norm > 0):
+            return (UNVERIFIED, math.nan)
+        n = n / norm
+        verdicts = []
+        for sign in (1, -1):
+            w = v.w[:2] + sign * BRACKET * n
+            r = self.analyse(np.clip(w, 0, 1))
+            verdicts.append(None if r is None else bool(r.stable))
+        if None in verdicts:
+            return (UNVERIFIED, math.nan)
+        if verdicts[0] != verdicts[1]:
+            return (CERTIFIED, float(np.linalg.norm(BRACKET * n * self.scale)))
+        return (COVERED, math.nan) if not verdicts[0] else (UNVERIFIED, math.nan)
+
+    def certify(self, eq, verts):
+        k = int(self.settings.certify_every)
+        idx = sorted(set(range(0, len(verts), k)) | {len(verts) - 1})
+        for i in idx:
+            self.status(eq, verts[i])
+        # wherever two certified neighbours disagree, certify every vertex between
+        for a, b in zip(idx[:-1], idx[1:]):
+            if verts[a].data["status"][0] != verts[b].data["status"][0]:
+                for i in range(a + 1, b):
+                    self.status(eq, verts[i])
+
+
+def _inside(w, slack: float = 1e-9) -> bool:
+    return bool(np.all(w[:2] >= -slack) and np.all(w[:2] <= 1 + slack))
+
+
+def _pieces(verts, ends):
+    """Runs of vertices that bound the unstable set (not covered by another zone)."""
+    status = [v.data.get("status", (None,))[0] for v in verts]
+    # an uncertified vertex takes the status of its certified neighbours when they agree
+    known = [i for i, s in enumerate(status) if s is not None]
+    filled = []
+    for i, s in enumerate(status):
+        if s is None:
+            left = max((j for j in known if j < i), default=None)
+            right = min((j for j in known if j > i), default=None)
+            s = status[left] if left is not None else status[right]
+        filled.append(s)
+    out, cur, start_end = [], [], ends[0]
+    for i, s in enumerate(filled):
+        if s == COVERED:
+            if cur:
+                out.append((cur, (start_end, "corner")))
+                cur = []
+            start_end = "corner"
+        else:
+            cur.append(i)
+    if cur:
+        out.append((cur, (start_end, ends[1])))
+    return out, filled
+
+
+def trace_boundaries(
+    factory,
+    x_range,
+    y_range,
+    *,
+    names: tuple[str, str] | None = None,
+    settings: TraceSettings | None = None,
+    method: str = "hill",
+    tol: float = 1e-8,
+    options: Mapping[str, Any] | None = None,
+    executor=None,
+    progress: bool = False,
+    labeler: Callable | None = None,
+) -> BoundaryList:
+    """Trace the stability boundaries of a two-parameter family over a rectangle.
+
+    A coarse scan (:func:`hill.chart.stability_chart`) and the factory's
+    predicted zones give seeds; from each, the curve on which one Floquet
+    multiplier sits exactly on the unit circle (at ``+1``, at ``-1``, or a
+    complex pair) is followed by predictor-corrector continuation of the
+    bordered Hill operator (docs/charts.md), and its points are certified by
+    full Floquet analyses.  Parts of a curve that lie inside another zone
+    (where another exponent is already unstable) are cut off, so that the
+    curves returned bound the unstable set.
+
+    Parameters
+    ----------
+    factory : callable
+        ``factory(x, y) -> hill.PeriodicSystem``, picklable for the scan's
+        process pool.  Optional methods: ``label(boundary) -> str`` names
+        each curve, ``hints(x_range, y_range)`` returns predicted zone
+        points ``(x, y)`` (checked for zones narrower than the scan), and
+        ``axes`` the two axis names.
+    x_range, y_range : (float, float)
+        ``(lo, hi)`` of each parameter.
+    names : (str, str), optional
+        Axis names; default ``factory.axes`` or ``("x", "y")``.
+    settings : TraceSettings, optional
+        Scan size, chord tolerance, step bounds, certification rate.
+    method : {"hill", "monodromy"}
+        Analyzer of the scan and of the certifying analyses.
+    tol : float
+        Accuracy requested of each full Floquet analysis.
+    options : mapping, optional
+        Further analyzer keyword arguments.
+    executor : concurrent.futures.Executor, optional
+        Runs the scan; default a process pool over all cores.
+    progress : bool
+        Progress lines on stderr (off by default: library calls print
+        nothing).
+    labeler : callable, optional
+        ``labeler(boundary) -> str``; overrides the factory's ``label``.
+
+    Returns
+    -------
+    BoundaryList
+        The curves, with ``scan``, ``evaluations`` (full analyses),
+        ``timings``, ``info`` and ``unstable(x, y)``.
+
+    Raises
+    ------
+    ValueError
+        On an empty range or bad settings.
+    """
+    from ..chart import stability_chart
+
+    check_method(method)
+    settings = settings or TraceSettings()
+    if not isinstance(settings, TraceSettings):
+        raise ValueError(f"settings must be a TraceSettings, got {type(settings).__name__}")
+    try:
+        (x0, x1), (y0, y1) = (tuple(float(v) for v in x_range), tuple(float(v) for v in y_range))
+    except (TypeError, ValueError):
+        raise ValueError(f"ranges must be (lo, hi) pairs of numbers, got {x_range!r}, {y_range!r}") from None
+    if not (math.isfinite(x0) and math.isfinite(x1) and math.isfinite(y0) and math.isfinite(y1)
+            and x1 > x0 and y1 > y0):
+        raise ValueError(f"ranges must be increasing finite (lo, hi) pairs, got {x_range!r}, {y_range!r}")
+    if names is None:
+        names = tuple(getattr(factory, "axes", None) or ("x", "y"))
+    options = dict(options or {})
+    nx, ny = (int(n) for n in settings.scan)
+
+    t_start = time.perf_counter()
+    own = executor is None
+    workers = default_workers() if own else (getattr(executor, "_max_workers", None) or default_workers())
+    if own:
+        executor = SerialExecutor() if workers == 1 else ProcessPoolExecutor(max_workers=workers)
+    try:
+        scan = stability_chart(factory, (names[0], np.linspace(x0, x1, nx)), (names[1], np.linspace(y0, y1, ny)),
+                               method=method, executor=executor, progress=progress, tol=tol, options=options)
+    finally:
+        if own:
+            executor.shutdown(wait=True, cancel_futures=True)
+    t_scan = time.perf_counter() - t_start
+
+    origin, scale = np.array([x0, y0]), np.array([x1 - x0, y1 - y0])
+    probe = Probe(factory, method, tol, options, scale)
+    tracer = _Tracer(factory, origin, scale, probe, settings)
+    seeds = _scan_seeds(scan)
+    if settings.hints:
+        with blas_threads_for(0):
+            seeds += _hint_seeds(factory, tracer, (x0, x1), (y0, y1), nx)
+    lines: list = []
+    traced = []
+    lost_seeds = 0
+    with blas_threads_for(0):  # small dense solves: one BLAS thread, restored after
+        lost_seeds = _trace_seeds(tracer, seeds, lines, traced, progress, t_start)
+    t_trace = time.perf_counter() - t_start - t_scan
+
+    boundaries = []
+    label_fn = labeler or getattr(factory, "label", None)
+    for eq, verts, ends in traced:
+        pieces, status = _pieces(verts, ends)
+        closed = ends == ("closed", "closed") and len(pieces) == 1 and len(pieces[0][0]) == len(verts)
+        for idx, piece_ends in pieces:
+            vs = [verts[i] for i in idx]
+            b = _boundary(eq, vs, [status[i] for i in idx], piece_ends, closed, origin, scale)
+            if label_fn is not None:
+                try:
+                    b = b.with_label(label_fn(b))
+                except Exception as exc:  # a labelling problem must not lose the curves
+                    warnings.warn(f"could not label a boundary: {exc}", RuntimeWarning, stacklevel=2)
+            boundaries.append(b)
+    timings = {"scan": t_scan, "trace": t_trace, "wall": time.perf_counter() - t_start, "workers": workers}
+    out = BoundaryList(boundaries, scan, (x0, x1), (y0, y1), scan.evaluations + probe.evaluations, timings,
+                       {**asdict(settings), "method": method, "tol": tol, **options})
+    out.info = {"analyses": scan.evaluations + probe.evaluations, "scan_analyses": scan.evaluations,
+                "factorisations": tracer.factorisations, "systems": tracer.systems,
+                "seeds": len(seeds), "lost_seeds": lost_seeds, "unconverged": probe.unconverged}
+    return out
+
+
+def _trace_seeds(tracer, seeds, lines, traced, progress, t_start) -> int:
+    """Trace from every seed not yet explained by a traced curve; returns the seeds lost."""
+    lost_seeds = 0
+    for wa, wb, axis in seeds:
+        if lines and _crossing_count(np.array([wa]), np.array([wb]), lines)[0] % 2 == 1:
+            continue  # the verdict change on this edge is explained by a traced curve
+        v0 = tracer.seed(wa, wb, axis)
+        if v0 is None:
+            lost_seeds += 1
+            continue
+        if any(_distance_to_polyline(v0.w[None, :2], line)[0] < DUPLICATE for line in lines):
+            continue  # the seed converged onto a curve already traced
+        eq, verts, ends = tracer.trace(v0)
+        poly = np.array([v.w[:2] for v in verts])
+        lines.append(_extend_ends(poly))
+        tracer.certify(eq, verts)
+        traced.append((eq, verts, ends))
+        if progress:
+            sys.stderr.write(f"trace: {len(verts)} points ({eq.kind}), ends {ends}, "
+                             f"{time.perf_counter() - t_start:.1f} s\n")
+    return lost_seeds
+
+
+def _boundary(eq, verts, status, ends, closed, origin, scale) -> Boundary:
+    pts = np.array([origin + scale * v.w[:2] for v in verts])
+    omega = np.array([v.system.omega for v in verts])
+    if eq.kind == "+1":
+        thetas = np.zeros(len(verts))
+    elif eq.kind == "-1":
+        thetas = np.full(len(verts), math.pi)
+    else:
+        thetas = np.abs(np.array([v.w[2] for v in verts])) * 2 * math.pi
+    certified = np.array([s == CERTIFIED and "status" in v.data for v, s in zip(verts, status)])
+    errors = np.array([v.data["status"][1] if "status" in v.data else math.nan for v in verts])
+    sens = np.array([v.sensitivity if v.sensitivity is not None else (math.nan, math.nan) for v in verts])
+    code = CROSSINGS.index(eq.kind)
+    del omega
+    return Boundary(points=pts, crossing=eq.kind, theta=float(np.median(thetas)), closed=closed, ends=ends,
+                    crossings=np.full(len(verts), code, np.int8), thetas=thetas, certified=certified,
+                    errors=errors, sensitivity=sens, info={"harmonics": eq.N})
+
+
+def _scan_seeds(scan) -> list:
+    """Scan edges with a change of verdict: (stable end, unstable end, axis along the edge)."""
+    nx, ny = scan.x.size, scan.y.size
+    zx = np.linspace(0, 1, nx)
+    zy = np.linspace(0, 1, ny)
+    good = ~scan.failed
+    out = []
+    for iy in range(ny):
+        for ix in range(nx):
+            for diy, dix, axis in ((0, 1, 0), (1, 0, 1)):
+                jy, jx = iy + diy, ix + dix
+                if jy >= ny or jx >= nx or not (good[iy, ix] and good[jy, jx]):
+                    continue
+                if scan.stable[iy, ix] != scan.stable[jy, jx]:
+                    a, b = (zx[ix], zy[iy]), (zx[jx], zy[jy])
+                    if not scan.stable[iy, ix]:
+                        a, b = b, a
+                    out.append((a, b, axis))
+    return out
+
+
+#: A seed closer than this (unit square) to a traced polyline is on that curve
+#: (a few chord deviations: the polyline is a chord approximation).
+DUPLICATE = 4 * TraceSettings.chord
+
+#: Offsets (in scan spacings) sampled along x around a predicted zone.
+HINT_OFFSETS = (0.0, 1 / 16, -1 / 16, 1 / 8, -1 / 8, 1 / 4, -1 / 4)
+
+
+def _hint_seeds(factory, tracer: _Tracer, x_range, y_range, nx) -> list:
+    """Seed edges around the factory's predicted zone points (zones narrower than the scan)."""
+    hints = getattr(factory, "hints", None)
+    if hints is None:
+        return []
+    try:
+        points = list(hints(tuple(x_range), tuple(y_range)))
+    except Exception:  # hints are an optimisation; never fail on them
+        return []
+    spacing = 1.0 / (nx - 1)
+    out = []
+    for hx, hy in points:
+        u = (float(hx) - x_range[0]) / (x_range[1] - x_range[0])
+        v = (float(hy) - y_range[0]) / (y_range[1] - y_range[0])
+        if not (0 <= u <= 1 and 0 <= v <= 1):
+            continue
+        v = min(v, 1.0)
+        samples = []
+        for off in HINT_OFFSETS:
+            w = (float(np.clip(u + off * spacing, 0, 1)), v)
+            r = tracer.analyse(w)
+            samples.append((w, None if r is None else r.stable))
+            if r is not None and not r.stable:
+                break
+        bad = [w for w, s in samples if s is False]
+        if not bad:
+            continue
+        wb = bad[0]
+        # a stable point on either side, stepping outward from the unstable one
+        for sign in (1, -1):
+            step = spacing / 32
+            while step <= spacing:
+                w = (float(np.clip(wb[0] + sign * step, 0, 1)), v)
+                r = tracer.analyse(w)
+                if r is not None and r.stable:
+                    out.append((w, wb, 0))
+                    break
+                if w[0] in (0.0, 1.0):
+                    break
+                step *= 2
+    return out

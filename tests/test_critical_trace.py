@@ -1,0 +1,142 @@
+"""The critical-exponent tracer (hill.continuation): exact Mathieu curves, the bordered operator, a 2-DOF grid."""
+
+import math
+
+import numpy as np
+import pytest
+import scipy.special as sp
+
+import hill
+from hill.continuation import TraceSettings, trace_boundaries
+from hill.continuation.curve import BoundaryEquation
+from hill.continuation.operator import HillOperator, bordered_solve, symmetrize
+from hill.examples import mathieu
+from hill.models import MathieuFactory, TwoDofFactory
+from hill.sweep import SerialExecutor
+
+Q_RANGE, A_RANGE = (0.5, 5.0), (-2.0, 10.0)
+
+#: The transition curves of Mathieu's equation inside the window (a <= 10 for q in 0.5..5).
+MATHIEU_CURVES = [("a", 0), ("b", 1), ("a", 1), ("b", 2), ("a", 2), ("b", 3), ("a", 3)]
+
+
+def _exact(kind, r, q):
+    return (sp.mathieu_a if kind == "a" else sp.mathieu_b)(r, q)
+
+
+@pytest.fixture(scope="module")
+def mathieu_trace():
+    return trace_boundaries(MathieuFactory(), Q_RANGE, A_RANGE, executor=SerialExecutor())
+
+
+def test_mathieu_every_curve_traced_to_exact_values(mathieu_trace):
+    found = {}
+    for b in mathieu_trace:
+        errs = {c: np.max(np.abs(_exact(*c, b.points[:, 0]) - b.points[:, 1])) for c in MATHIEU_CURVES}
+        c = min(errs, key=errs.get)
+        found.setdefault(c, []).append(b)
+        # vertices: Newton to 1e-10 of the unit square (1.2e-9 in a) on a truncation
+        # two harmonics past a 1e-8 analysis; scipy's characteristic values are
+        # accurate to ~1e-12 here
+        assert errs[c] < 1e-8, (c, errs[c])
+        # chords: the settings' chord deviation, 5e-5 of the unit square, is 6e-4 in a;
+        # the issue's bound is 1e-3
+        t = np.linspace(0, 1, 9)[1:-1]
+        P = b.points
+        mids = (P[1:, None, :] * t[None, :, None] + P[:-1, None, :] * (1 - t[None, :, None])).reshape(-1, 2)
+        assert np.max(np.abs(_exact(*c, mids[:, 0]) - mids[:, 1])) < 1e-3
+        assert b.crossing == ("+1" if (c[1] % 2 == 0) else "-1")
+        assert b.ends == ("edge", "edge")
+    assert sorted(found) == sorted(MATHIEU_CURVES)
+    # one curve each: a seed that falls on a traced curve is not traced again
+    assert all(len(v) == 1 for v in found.values()), {k: len(v) for k, v in found.items()}
+
+
+def test_mathieu_points_certified(mathieu_trace):
+    for b in mathieu_trace:
+        assert b.certified.any()
+        # undamped: the analysis at a point cannot settle a Jordan block, the
+        # bracket of 1e-7 of the unit square does (about 1.2e-6 in the plane)
+        assert np.nanmax(b.errors[b.certified]) < 2e-6
+
+
+def test_mathieu_unstable_classifier_against_exact_chart(mathieu_trace):
+    q = np.linspace(0.55, 4.95, 23)
+    a = np.linspace(-1.9, 9.9, 31)
+    Q, A = np.meshgrid(q, a)
+    # exact verdict: unstable between a_r and b_{r+1} ... (Ince-Strutt): below a0,
+    # and between b_r and a_r for r >= 1
+    unstable = A < _exact("a", 0, Q)
+    for r in (1, 2, 3, 4):
+        lo, hi = np.minimum(_exact("b", r, Q), _exact("a", r, Q)), np.maximum(_exact("b", r, Q), _exact("a", r, Q))
+        unstable |= (A > lo) & (A < hi)
+    near = np.zeros_like(unstable)
+    for c in MATHIEU_CURVES:
+        near |= np.abs(A - _exact(*c, Q)) < 1e-3
+    got = mathieu_trace.unstable(Q, A)
+    assert np.array_equal(got[~near], unstable[~near])
+
+
+@pytest.mark.parametrize("fn,half", [(lambda q: sp.mathieu_a(0, q), False), (lambda q: sp.mathieu_b(1, q), True),
+                                     (lambda q: sp.mathieu_a(1, q), True)])
+def test_bordered_scalar_vanishes_at_characteristic_values(fn, half):
+    q = 1.7
+    a0 = fn(q)
+    op = HillOperator(mathieu(a0, q), 12, half)
+    # start from the exact null vector's neighbourhood: inverse iteration from a
+    # generic symmetric vector converges to the near-null one of T(0)
+    rng = np.random.default_rng(1)
+    b = c = symmetrize(op, rng.standard_normal(op.rows) + 0j)
+    values = []
+    for da in (0.0, -1e-4, 1e-4):  # the null vector at the root first, then either side
+        T = HillOperator(mathieu(a0 + da, q), 12, half).matrix(0.0)
+        for _ in range(3):
+            g, x, y, _ = bordered_solve(T, b, c)
+            nb, nc = symmetrize(op, y), symmetrize(op, x)
+            b = nb if np.vdot(nb, b).real >= 0 else -nb  # keep the orientation (the sign of g)
+            c = nc if np.vdot(nc, c).real >= 0 else -nc
+        g, x, y, _ = bordered_solve(T, b, c)
+        assert abs(g.imag) < 1e-12 * max(1.0, abs(g))  # symmetric borders: g is real
+        values.append(g.real)
+    # zero at the exact value to rounding (the truncation at 12 harmonics is
+    # below 1e-15 for q = 1.7), and a sign change across it
+    assert abs(values[0]) < 1e-12
+    assert values[1] * values[2] < 0
+
+
+def test_jacobian_matches_differences_with_omega_on_an_axis():
+    fac = TwoDofFactory()
+    eq = BoundaryEquation(fac, (1.0, 0.0), (3.0, 1.0), "complex", 8)
+    w = np.array([0.4, 0.5, 0.2])
+    op = HillOperator(fac(*eq.point(w)), 8)
+    rng = np.random.default_rng(2)
+    v0 = rng.standard_normal(op.rows) + 1j * rng.standard_normal(op.rows)
+    v = eq.evaluate(w, (v0 / np.linalg.norm(v0), v0 / np.linalg.norm(v0)))
+    J = eq.jacobian(v)
+    h = 1e-6
+    for i in range(3):
+        wp, wm = w.copy(), w.copy()
+        wp[i] += h
+        wm[i] -= h
+        fd = (eq.evaluate(wp, (v0 / np.linalg.norm(v0),) * 2).F - eq.evaluate(wm, (v0 / np.linalg.norm(v0),) * 2).F) / (2 * h)
+        # the Jacobian's parameter columns are forward differences of the
+        # coefficients with a step of 1e-7: first-order error ~1e-7 relative
+        assert np.allclose(J[:, i], fd, rtol=1e-5, atol=1e-9 * np.abs(J).max())
+
+
+def test_settings_are_validated():
+    with pytest.raises(ValueError, match="scan"):
+        TraceSettings(scan=(1, 5))
+    with pytest.raises(ValueError, match="chord"):
+        TraceSettings(chord=-1.0)
+    with pytest.raises(ValueError, match="ranges"):
+        trace_boundaries(MathieuFactory(), (1.0, 0.5), A_RANGE)
+    with pytest.raises(ValueError, match="settings"):
+        trace_boundaries(MathieuFactory(), Q_RANGE, A_RANGE, settings={"scan": (5, 5)})
+
+
+def test_library_call_prints_nothing(capsys):
+    trace_boundaries(MathieuFactory(), (0.5, 1.5), (-1.0, 2.0), executor=SerialExecutor(),
+                     settings=TraceSettings(scan=(5, 5)))
+    out = capsys.readouterr()
+    assert out.out == "" and out.err == ""
