@@ -34,7 +34,8 @@ import time
 
 import numpy as np
 
-from hill.chart import driveline_factory, stability_chart
+from hill.chart import stability_chart
+from hill.models import driveline_factory
 from hill.trace import ROW_COLUMNS, ROW_SCAN_ROWS, ROW_SUBROWS, trace_boundaries
 
 #: Fig. 4(d) domain and damping.

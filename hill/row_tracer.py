@@ -647,17 +647,16 @@ def _match_rows(ra, rb, cost_pair):
 
 
 def _hint_columns(factory, x_range, y_range) -> list:
-    """Predicted zone speeds (Eq. 28-29) of a driveline factory with ``f0`` on x; else none."""
-    if getattr(factory, "x", None) != "f0" or not hasattr(factory, "model"):
+    """x values of the factory's predicted zone points (``factory.hints``, e.g. the
+    Eq. 28 speeds of a driveline factory with ``f0`` on x); else none."""
+    hints = getattr(factory, "hints", None)
+    if hints is None:
         return []
     try:
-        from .resonance import predict
-
-        model, _ = factory.model(0.5 * (x_range[0] + x_range[1]), y_range[1])
-        rows = predict(model, tuple(x_range)).rows
+        points = hints(tuple(x_range), tuple(y_range))
     except Exception:  # hints are an optimisation; never fail on them
         return []
-    return sorted({float(r.f0) for r in rows if x_range[0] < r.f0 < x_range[1]})
+    return sorted({float(x) for x, _ in points if x_range[0] < x < x_range[1]})
 
 
 def _gather(executor, tasks, costs=None):

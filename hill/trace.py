@@ -67,7 +67,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from .continuation.results import (Boundary, BoundaryList, _crossing_count, _distance_to_polyline, _extend_ends,
-                                   crossings_parity_mask)
+                                   crossings_parity_mask, scan_edges)
 from .result import STABILITY_TOL
 from .row_tracer import (DEFAULT_ROW_XTOL, MAX_ROOT_ITERATIONS, ROW_COLUMNS, ROW_SCAN_ROWS, ROW_SUBROWS,
                          _gather, _trace_rows)
@@ -442,24 +442,6 @@ def _trace_seed(factory, seed, frame, method, tol, options, h0, xtol):
 
 # --------------------------------------------------------------- geometry
 # ------------------------------------------------------------------ driver
-def _seeds(scan) -> list:
-    """Scan edges whose ends have different verdicts, in the unit square."""
-    nx, ny = scan.x.size, scan.y.size
-    zx = (scan.x - scan.x[0]) / (scan.x[-1] - scan.x[0])
-    zy = (scan.y - scan.y[0]) / (scan.y[-1] - scan.y[0])
-    good = ~scan.failed  # a failed point's verdict is "not stable", not a measurement
-    seeds = []
-    for iy in range(ny):
-        for ix in range(nx):
-            for diy, dix, axis in ((0, 1, 0), (1, 0, 1)):
-                jy, jx = iy + diy, ix + dix
-                if jy >= ny or jx >= nx or not (good[iy, ix] and good[jy, jx]):
-                    continue
-                if scan.stable[iy, ix] != scan.stable[jy, jx]:
-                    seeds.append(((zx[ix], zy[iy]), (zx[jx], zy[jy]), axis, (iy, ix), (jy, jx)))
-    return seeds
-
-
 def _scan_value(scan, idx, factory, x, y):
     """Indicator value and growth / omega at a scan point (the system is built to read omega)."""
     growth = scan.growth[idx]
@@ -565,8 +547,12 @@ def trace_boundaries(
         Progress line for the scan, and one line per traced seed (stderr).
     labeler : callable, optional
         ``labeler(boundary) -> str``; overrides the factory's ``label``.
-    algorithm : {"continuation", "rows"}
+    algorithm : {"continuation", "rows", "critical"}
         ``"continuation"``: scan + predictor-corrector (any curve shape).
+        ``"critical"``: the bordered-Hill continuation of
+        :func:`hill.continuation.trace_boundaries`, with its default
+        :class:`~hill.continuation.TraceSettings` (``scan`` and ``xtol``
+        passed on); still in development, see docs/charts.md.
         ``"rows"``: roots along x on rows of y, connected between rows, with
         column solves along y where a zone closes between two rows or a
         curve runs flatter than the rows resolve (see docs/charts.md; the
@@ -641,7 +627,7 @@ def trace_boundaries(
         t_scan = time.perf_counter() - t_start
         frame = (x0, y0, x1 - x0, y1 - y0)
         seeds = []
-        for za, zb, axis, ia, ib in _seeds(chart):
+        for za, zb, axis, ia, ib in scan_edges(chart):
             xa, ya = chart.x[ia[1]], chart.y[ia[0]]
             xb, yb = chart.x[ib[1]], chart.y[ib[0]]
             ga = _scan_value(chart, ia, factory, xa, ya)

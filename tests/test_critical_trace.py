@@ -4,9 +4,9 @@ import math
 
 import numpy as np
 import pytest
+import scipy.linalg
 import scipy.special as sp
 
-import hill
 from hill.continuation import TraceSettings, trace_boundaries
 from hill.continuation.curve import BoundaryEquation
 from hill.continuation.operator import HillOperator, bordered_solve, symmetrize
@@ -56,8 +56,9 @@ def test_mathieu_points_certified(mathieu_trace):
     for b in mathieu_trace:
         assert b.certified.any()
         # undamped: the analysis at a point cannot settle a Jordan block, the
-        # bracket of 1e-7 of the unit square does (about 1.2e-6 in the plane)
-        assert np.nanmax(b.errors[b.certified]) < 2e-6
+        # bracket of 1e-7 of the unit square does: at most 1e-7 * |(4.5, 12)|
+        # = 1.28e-6 in the plane
+        assert np.nanmax(b.errors[b.certified]) <= 1e-7 * math.hypot(4.5, 12.0) * (1 + 1e-12)
 
 
 def test_mathieu_unstable_classifier_against_exact_chart(mathieu_trace):
@@ -70,6 +71,8 @@ def test_mathieu_unstable_classifier_against_exact_chart(mathieu_trace):
     for r in (1, 2, 3, 4):
         lo, hi = np.minimum(_exact("b", r, Q), _exact("a", r, Q)), np.maximum(_exact("b", r, Q), _exact("a", r, Q))
         unstable |= (A > lo) & (A < hi)
+    # points within 1e-3 of a curve are left out: the polylines are chords,
+    # within 1e-3 of the curve by the test above
     near = np.zeros_like(unstable)
     for c in MATHIEU_CURVES:
         near |= np.abs(A - _exact(*c, Q)) < 1e-3
@@ -83,19 +86,19 @@ def test_bordered_scalar_vanishes_at_characteristic_values(fn, half):
     q = 1.7
     a0 = fn(q)
     op = HillOperator(mathieu(a0, q), 12, half)
-    # start from the exact null vector's neighbourhood: inverse iteration from a
-    # generic symmetric vector converges to the near-null one of T(0)
+    # borders from a generic symmetric vector, sharpened by three rounds of
+    # inverse iteration at the root (converging to the null vector of T(0))
     rng = np.random.default_rng(1)
     b = c = symmetrize(op, rng.standard_normal(op.rows) + 0j)
     values = []
     for da in (0.0, -1e-4, 1e-4):  # the null vector at the root first, then either side
-        T = HillOperator(mathieu(a0 + da, q), 12, half).matrix(0.0)
+        lu = scipy.linalg.lu_factor(HillOperator(mathieu(a0 + da, q), 12, half).matrix(0.0))
         for _ in range(3):
-            g, x, y, _ = bordered_solve(T, b, c)
+            g, x, y = bordered_solve(lu, b, c)
             nb, nc = symmetrize(op, y), symmetrize(op, x)
             b = nb if np.vdot(nb, b).real >= 0 else -nb  # keep the orientation (the sign of g)
             c = nc if np.vdot(nc, c).real >= 0 else -nc
-        g, x, y, _ = bordered_solve(T, b, c)
+        g, x, y = bordered_solve(lu, b, c)
         assert abs(g.imag) < 1e-12 * max(1.0, abs(g))  # symmetric borders: g is real
         values.append(g.real)
     # zero at the exact value to rounding (the truncation at 12 harmonics is
@@ -120,8 +123,10 @@ def test_jacobian_matches_differences_with_omega_on_an_axis():
         wm[i] -= h
         fd = (eq.evaluate(wp, (v0 / np.linalg.norm(v0),) * 2).F - eq.evaluate(wm, (v0 / np.linalg.norm(v0),) * 2).F) / (2 * h)
         # the Jacobian's parameter columns are forward differences of the
-        # coefficients with a step of 1e-7: first-order error ~1e-7 relative
-        assert np.allclose(J[:, i], fd, rtol=1e-5, atol=1e-9 * np.abs(J).max())
+        # coefficients with a step of 1e-7 (omega = 1 + 3 u is an axis, so T is
+        # quadratic in it): first-order error h |F''| / 2, about 1e-7 of |J|;
+        # the central difference here is good to ~h^2 = 1e-12
+        assert np.allclose(J[:, i], fd, rtol=0, atol=1e-6 * np.abs(J).max())
 
 
 def test_settings_are_validated():

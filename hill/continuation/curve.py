@@ -6,9 +6,9 @@ A curve is the zero set of the bordered scalar ``g`` of
 * a multiplier at ``+1`` or ``-1``: ``w = (u, v)``, the chart point in unit
   coordinates, and ``F = Re g`` at ``lam = 0`` (integer or half-integer
   harmonics; with symmetric bordering vectors ``g`` is real);
-* a complex pair ``exp(+-i theta)``: ``w = (u, v, t)`` with
-  ``t = theta / (omega T) ...`` the crossing frequency ``theta = t omega``,
-  and ``F = (Re g, Im g)`` at ``lam = i t omega``.
+* a complex pair ``exp(+-i theta T)``: ``w = (u, v, t)`` with the crossing
+  frequency ``theta = t omega`` as third unknown, and ``F = (Re g, Im g)``
+  at ``lam = i t omega``.
 
 The tangent is the null vector of the Jacobian ``dF/dw``, whose parameter
 columns are ``-y^H dT x`` with ``dT`` the change of the Hill operator
@@ -28,6 +28,7 @@ import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.linalg
 
 from .operator import HillOperator, bordered_solve, symmetrize
 
@@ -52,7 +53,6 @@ class Vertex:
     lu: tuple
     J: np.ndarray | None = None
     sensitivity: np.ndarray | None = None  # d Re(lam) / d(x, y) in parameter units
-    steps: int = 0
     data: dict = field(default_factory=dict)
 
 
@@ -109,8 +109,9 @@ class BoundaryEquation:
         lam = self.lam(w, system.omega)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # an exactly singular pivot is a root, not an error
-            g, x, y, lu = bordered_solve(op.matrix(lam), *borders)
+            lu = scipy.linalg.lu_factor(op.matrix(lam), check_finite=False)
         self.evaluations += 1
+        g, x, y = bordered_solve(lu, *borders)
         return Vertex(w, self._F(g), g, x, y, lam, system, op, lu)
 
     def _F(self, g) -> np.ndarray:
@@ -118,13 +119,8 @@ class BoundaryEquation:
 
     def rebordered(self, v: Vertex, borders) -> Vertex:
         """The same point solved with other bordering vectors (same factors)."""
-        import scipy.linalg
-
-        b, c = borders
-        u = scipy.linalg.lu_solve(v.lu, b, check_finite=False)
-        z = scipy.linalg.lu_solve(v.lu, c, trans=2, check_finite=False)
-        g = -1.0 / np.vdot(c, u)
-        return Vertex(v.w, self._F(g), g, -g * u, z / np.vdot(b, z), v.lam, v.system, v.op, v.lu)
+        g, x, y = bordered_solve(v.lu, *borders)
+        return Vertex(v.w, self._F(g), g, x, y, v.lam, v.system, v.op, v.lu)
 
     def borders_from(self, v: Vertex, old=None):
         """Bordering vectors ``(b, c)`` from the null vectors at ``v``, aligned with ``old``."""
@@ -205,7 +201,7 @@ def correct(eq: BoundaryEquation, w0, J, borders, a, a0, xtol: float, max_steps:
     """
     J = np.array(J, float)
     v = eq.evaluate(w0, borders)
-    for k in range(max_steps):
+    for _ in range(max_steps):
         A = np.vstack([J, a])
         r = np.concatenate([v.F, [np.dot(a, v.w) - a0]])
         if not np.all(np.isfinite(A)) or not np.all(np.isfinite(r)):
@@ -220,7 +216,6 @@ def correct(eq: BoundaryEquation, w0, J, borders, a, a0, xtol: float, max_steps:
         denom = float(np.dot(dw, dw))
         if denom > 0:
             J = J + np.outer(nv.F - v.F - J @ dw, dw) / denom
-        nv.steps = k + 1
         v = nv
         if not _inside(v.w, 0.05):
             return v, False
@@ -256,13 +251,8 @@ def _edge_hit(w, t, h):
 
 
 def follow(eq: BoundaryEquation, start: Vertex, borders, direction: int, h0: float,
-           settings: FollowSettings, stop=None):
+           settings: FollowSettings):
     """Follow the curve from a solved ``start`` in one direction.
-
-    Parameters
-    ----------
-    stop : callable, optional
-        ``stop(vertex) -> bool``; ends the branch (e.g. at another curve).
 
     Returns
     -------
@@ -272,7 +262,7 @@ def follow(eq: BoundaryEquation, start: Vertex, borders, direction: int, h0: flo
         ``"edge"``, ``"closed"``, ``"lost"`` or ``"length"``.
     """
     v = start
-    t = tangent(v.J) * direction
+    t = t0 = tangent(v.J) * direction
     h = h0
     out: list = []
     while True:
@@ -304,18 +294,14 @@ def follow(eq: BoundaryEquation, start: Vertex, borders, direction: int, h0: flo
         if ok and disp <= 0.3 * h and _inside(nv.w):
             nb = eq.borders_from(nv, borders)
             nv2 = eq.rebordered(nv, nb)
-            nv2.steps = nv.steps
             eq.jacobian(nv2)
             nt = tangent(nv2.J, t)
             turn = math.acos(max(-1.0, min(1.0, float(np.dot(nt, t))))) if np.all(np.isfinite(nt)) else math.pi
             if turn <= settings.max_turn or h <= 4 * settings.min_step:
                 out.append(nv2)
                 borders, v, t = nb, nv2, nt
-                if stop is not None and stop(v):
-                    return out, "stopped"
                 # closed: back at the start, heading the way the branch left it
                 # (a tongue's other side passes near the start heading the other way)
-                t0 = tangent(start.J) * direction
                 if len(out) >= 3 and np.linalg.norm(v.w[:2] - start.w[:2]) < 1.5 * h and \
                         np.dot(start.w[:2] - v.w[:2], t[:2]) > 0 and np.dot(t, t0) > math.cos(settings.max_turn):
                     return out, "closed"

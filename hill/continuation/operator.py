@@ -108,11 +108,6 @@ class HillOperator:
         d = self._powers(lam, derivative=True)
         return np.einsum("prc,pc->rc", self.X, d)
 
-    def form(self, y: np.ndarray, x: np.ndarray, lam: complex) -> complex:
-        """``y^H T(lam) x`` without forming ``T``."""
-        d = self._powers(lam)
-        return complex(sum(np.vdot(y, self.X[p] @ (d[p] * x)) for p in range(self.P)))
-
     def reverse(self, v: np.ndarray) -> np.ndarray:
         """``J v``: the harmonic blocks of ``v`` in reverse order."""
         return v.reshape(-1, self.n)[::-1].reshape(-1)
@@ -150,20 +145,23 @@ def symmetrize(op: HillOperator, v: np.ndarray) -> np.ndarray:
     return w / norm
 
 
-def bordered_solve(T: np.ndarray, b: np.ndarray, c: np.ndarray):
+def bordered_solve(lu, b: np.ndarray, c: np.ndarray):
     """``g``, right ``x`` and left ``y`` of the bordered system (see the module notes).
+
+    Parameters
+    ----------
+    lu : tuple
+        LU factors of ``T`` (:func:`scipy.linalg.lu_factor`).
+    b, c : ndarray
+        Bordering vectors.
 
     Returns
     -------
     g : complex
     x, y : ndarray
         ``T x = -g b``, ``c^H x = 1``; ``T^H y`` parallel to ``c``, ``b^H y = 1``.
-    lu : tuple
-        The LU factors of ``T``, for further solves.
     """
-    lu = scipy.linalg.lu_factor(T, check_finite=False)
     u = scipy.linalg.lu_solve(lu, b, check_finite=False)
     z = scipy.linalg.lu_solve(lu, c, trans=2, check_finite=False)
-    cu, bz = np.vdot(c, u), np.vdot(b, z)
-    g = -1.0 / cu
-    return g, -g * u, z / bz, lu
+    g = -1.0 / np.vdot(c, u)
+    return g, -g * u, z / np.vdot(b, z)

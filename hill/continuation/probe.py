@@ -2,12 +2,7 @@
 
 from __future__ import annotations
 
-import warnings
-
-import numpy as np
-
-from ..result import ConvergenceWarning
-from ..sweep import ANALYZERS, WarmStarts, check_method
+from ..sweep import WarmStarts, check_method, evaluate_point
 
 __all__ = ["Probe"]
 
@@ -57,33 +52,13 @@ class Probe:
         if key in self._memo:
             return self._memo[key]
         self.evaluations += 1
-        result = None
-        try:
-            system = self.factory(*key)
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", ConvergenceWarning)
-                result = ANALYZERS[self.method](system, self.tol, self._starts.options(self.options, key))
-        except Exception as exc:  # a bad point is recorded, never fatal to a trace
-            self.failures[key] = f"{type(exc).__name__}: {exc}"
-        if result is not None:
-            if not result.converged:
-                self.unconverged += 1
-            else:
-                self._starts.add(key, result)
+        _, reason, result = evaluate_point(self.factory, *key, self.method, self.tol,
+                                           self._starts.options(self.options, key))
+        if result is None:
+            self.failures[key] = reason
+        elif not result.converged:
+            self.unconverged += 1
+        else:
+            self._starts.add(key, result)
         self._memo[key] = result
         return result
-
-    def stable(self, x: float, y: float):
-        """The verdict at ``(x, y)``: True, False, or None for a failed point."""
-        r = self(x, y)
-        return None if r is None else bool(r.stable)
-
-    def nearest(self, x: float, y: float):
-        """Kept result nearest ``(x, y)`` (or None)."""
-        if not self._memo:
-            return None
-        keys = [k for k, v in self._memo.items() if v is not None]
-        if not keys:
-            return None
-        d = np.abs(np.asarray(keys) - (x, y)).sum(axis=1)
-        return self._memo[keys[int(np.argmin(d))]]

@@ -8,7 +8,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-__all__ = ["Boundary", "BoundaryList", "crossings_parity_mask"]
+__all__ = ["Boundary", "BoundaryList", "crossings_parity_mask", "scan_edges"]
 
 
 # ------------------------------------------------------------------ results
@@ -130,6 +130,8 @@ class BoundaryList(list):
         ``scan``, ``trace`` and ``wall`` seconds, ``workers``.
     settings : mapping
         The tracing settings.
+    info : mapping, optional
+        Counters of the tracer (full analyses, factorisations, seeds).
 
     Attributes
     ----------
@@ -139,9 +141,10 @@ class BoundaryList(list):
     evaluations : int
     timings : dict
     settings : dict
+    info : dict
     """
 
-    def __init__(self, boundaries, scan, x_range, y_range, evaluations, timings, settings):
+    def __init__(self, boundaries, scan, x_range, y_range, evaluations, timings, settings, info=None):
         super().__init__(boundaries)
         self.scan = scan
         self.x_name, self.y_name = scan.x_name, scan.y_name
@@ -149,6 +152,7 @@ class BoundaryList(list):
         self.evaluations = int(evaluations)
         self.timings = dict(timings)
         self.settings = dict(settings)
+        self.info = dict(info or {})
 
     def stable_mask(self, x, y) -> np.ndarray:
         """Verdict on a grid implied by the scan and the traced curves.
@@ -293,3 +297,35 @@ def _parity_stable(boundaries, scan, x, y) -> np.ndarray:
     return verdict[nearest] ^ flips
 
 
+
+
+def scan_edges(scan) -> list:
+    """Edges of a scan whose ends have different verdicts, in the unit square.
+
+    Failed points are left out: their verdict is "not stable", not a
+    measurement.
+
+    Parameters
+    ----------
+    scan : hill.chart.StabilityChart
+
+    Returns
+    -------
+    list of tuple
+        ``(za, zb, axis, ia, ib)``: the ends in unit coordinates, the axis
+        along the edge (0 for x), and the ends' ``(iy, ix)`` indices.
+    """
+    nx, ny = scan.x.size, scan.y.size
+    zx = (scan.x - scan.x[0]) / (scan.x[-1] - scan.x[0])
+    zy = (scan.y - scan.y[0]) / (scan.y[-1] - scan.y[0])
+    good = ~scan.failed
+    edges = []
+    for iy in range(ny):
+        for ix in range(nx):
+            for diy, dix, axis in ((0, 1, 0), (1, 0, 1)):
+                jy, jx = iy + diy, ix + dix
+                if jy >= ny or jx >= nx or not (good[iy, ix] and good[jy, jx]):
+                    continue
+                if scan.stable[iy, ix] != scan.stable[jy, jx]:
+                    edges.append(((zx[ix], zy[iy]), (zx[jx], zy[jy]), axis, (iy, ix), (jy, jx)))
+    return edges

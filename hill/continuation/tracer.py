@@ -16,8 +16,9 @@ from ..result import STABILITY_TOL
 from .._threads import blas_threads_for
 from ..sweep import CROSSINGS, SerialExecutor, check_method, default_workers
 from .curve import BoundaryEquation, FollowSettings, correct, follow
+from .operator import HillOperator
 from .probe import Probe
-from .results import Boundary, BoundaryList, _crossing_count, _distance_to_polyline, _extend_ends
+from .results import Boundary, BoundaryList, _crossing_count, _distance_to_polyline, _extend_ends, scan_edges
 
 __all__ = ["TraceSettings", "trace_boundaries"]
 
@@ -148,9 +149,13 @@ class _Tracer:
         j = rb.dominant
         lam_unf, Q = rb.info["start"]
         lam_j = complex(lam_unf[j])
-        ga = ra.growth_rate
-        gb = rb.growth_rate
-        s = 0.5 if not (gb > ga) else float(np.clip(-ga / (gb - ga), 0.1, 0.9)) if ga < 0 else 0.25
+        ga, gb = ra.growth_rate, rb.growth_rate
+        if gb > ga and ga < 0:  # damped: the root of the growth rates' chord
+            s = float(np.clip(-ga / (gb - ga), 0.1, 0.9))
+        elif gb > ga:  # undamped: the growth rate is zero on the stable side, a square root past it
+            s = 0.25
+        else:
+            s = 0.5
         w0 = (1 - s) * np.asarray(wa, float) + s * np.asarray(wb, float)
         N = max(rb.harmonics, ra.harmonics or 0) + self.settings.harmonics_margin
         eq = BoundaryEquation(self.factory, self.origin, self.scale, kind, N)
@@ -182,8 +187,6 @@ class _Tracer:
 
     def _start(self, eq, w0, Q, shift):
         system = eq._system(w0)
-        from .operator import HillOperator
-
         op = HillOperator(system, eq.N, eq.half)
         vec = op.embed(Q, shift)
         if not np.any(vec):
@@ -415,7 +418,6 @@ def trace_boundaries(
             seeds += _hint_seeds(factory, tracer, (x0, x1), (y0, y1), nx)
     lines: list = []
     traced = []
-    lost_seeds = 0
     with blas_threads_for(0):  # small dense solves: one BLAS thread, restored after
         lost_seeds = _trace_seeds(tracer, seeds, lines, traced, progress, t_start)
     t_trace = time.perf_counter() - t_start - t_scan
@@ -435,12 +437,11 @@ def trace_boundaries(
                     warnings.warn(f"could not label a boundary: {exc}", RuntimeWarning, stacklevel=2)
             boundaries.append(b)
     timings = {"scan": t_scan, "trace": t_trace, "wall": time.perf_counter() - t_start, "workers": workers}
-    out = BoundaryList(boundaries, scan, (x0, x1), (y0, y1), scan.evaluations + probe.evaluations, timings,
-                       {**asdict(settings), "method": method, "tol": tol, **options})
-    out.info = {"analyses": scan.evaluations + probe.evaluations, "scan_analyses": scan.evaluations,
-                "factorisations": tracer.factorisations, "systems": tracer.systems,
-                "seeds": len(seeds), "lost_seeds": lost_seeds, "unconverged": probe.unconverged}
-    return out
+    info = {"analyses": scan.evaluations + probe.evaluations, "scan_analyses": scan.evaluations,
+            "factorisations": tracer.factorisations, "systems": tracer.systems,
+            "seeds": len(seeds), "lost_seeds": lost_seeds, "unconverged": probe.unconverged}
+    return BoundaryList(boundaries, scan, (x0, x1), (y0, y1), scan.evaluations + probe.evaluations, timings,
+                        {**asdict(settings), "method": method, "tol": tol, **options}, info)
 
 
 def _trace_seeds(tracer, seeds, lines, traced, progress, t_start) -> int:
@@ -468,7 +469,6 @@ def _trace_seeds(tracer, seeds, lines, traced, progress, t_start) -> int:
 
 def _boundary(eq, verts, status, ends, closed, origin, scale) -> Boundary:
     pts = np.array([origin + scale * v.w[:2] for v in verts])
-    omega = np.array([v.system.omega for v in verts])
     if eq.kind == "+1":
         thetas = np.zeros(len(verts))
     elif eq.kind == "-1":
@@ -479,7 +479,6 @@ def _boundary(eq, verts, status, ends, closed, origin, scale) -> Boundary:
     errors = np.array([v.data["status"][1] if "status" in v.data else math.nan for v in verts])
     sens = np.array([v.sensitivity if v.sensitivity is not None else (math.nan, math.nan) for v in verts])
     code = CROSSINGS.index(eq.kind)
-    del omega
     return Boundary(points=pts, crossing=eq.kind, theta=float(np.median(thetas)), closed=closed, ends=ends,
                     crossings=np.full(len(verts), code, np.int8), thetas=thetas, certified=certified,
                     errors=errors, sensitivity=sens, info={"harmonics": eq.N})
@@ -487,23 +486,7 @@ def _boundary(eq, verts, status, ends, closed, origin, scale) -> Boundary:
 
 def _scan_seeds(scan) -> list:
     """Scan edges with a change of verdict: (stable end, unstable end, axis along the edge)."""
-    nx, ny = scan.x.size, scan.y.size
-    zx = np.linspace(0, 1, nx)
-    zy = np.linspace(0, 1, ny)
-    good = ~scan.failed
-    out = []
-    for iy in range(ny):
-        for ix in range(nx):
-            for diy, dix, axis in ((0, 1, 0), (1, 0, 1)):
-                jy, jx = iy + diy, ix + dix
-                if jy >= ny or jx >= nx or not (good[iy, ix] and good[jy, jx]):
-                    continue
-                if scan.stable[iy, ix] != scan.stable[jy, jx]:
-                    a, b = (zx[ix], zy[iy]), (zx[jx], zy[jy])
-                    if not scan.stable[iy, ix]:
-                        a, b = b, a
-                    out.append((a, b, axis))
-    return out
+    return [(a, b, axis) if scan.stable[ia] else (b, a, axis) for a, b, axis, ia, _ in scan_edges(scan)]
 
 
 #: A seed closer than this (unit square) to a traced polyline is on that curve
