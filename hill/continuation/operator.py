@@ -73,13 +73,15 @@ class HillOperator:
         self.P, self.n = coef.shape[0], coef.shape[2]
         m = np.arange(-N - 1 if half else -N, N + 1)
         self.nu = m + (0.5 if half else 0.0)
-        K = m.size
-        diff = m[:, None] - m[None, :]
-        inside = np.abs(diff) <= H
-        idx = np.clip(diff + H, 0, 2 * H)
-        blocks = coef[:, idx] * inside[None, :, :, None, None]  # (P, K, K, n, n)
+        K, n = m.size, self.n
+        # block-Toeplitz: block (i, j) holds X^(p)_{i-j}, written one block
+        # diagonal at a time (2H+1 of them) into the zero matrix
+        X = np.zeros((self.P, K, n, K, n), complex)
+        for h in range(-min(H, K - 1), min(H, K - 1) + 1):
+            i = np.arange(max(h, 0), K + min(h, 0))
+            X[:, i, :, i - h, :] = coef[:, h + H][None]  # advanced indices first: (len(i), P, n, n)
         #: block-Toeplitz coefficient matrices X^(p), (P, R, R)
-        self.X = blocks.transpose(0, 1, 3, 2, 4).reshape(self.P, K * self.n, K * self.n)
+        self.X = X.reshape(self.P, K * n, K * n)
         self.rows = K * self.n
         self._freq = 1j * system.omega * np.repeat(self.nu, self.n)  # i nu omega per column
 
