@@ -195,8 +195,8 @@ def correct(eq: BoundaryEquation, w0, J, borders, a, a0, xtol: float, max_steps:
 
     Returns
     -------
-    vertex : Vertex or None
-        The last point solved (None if the iteration left the real numbers).
+    vertex : Vertex
+        The last point solved.
     converged : bool
     """
     J = np.array(J, float)
