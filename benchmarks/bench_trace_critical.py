@@ -25,7 +25,7 @@ import scipy.special as sp
 
 from hill.chart import stability_chart
 from hill.continuation import trace_boundaries
-from hill.continuation.results import _crossing_count
+from hill.continuation.results import _crossing_count, _extend_ends
 from hill.models import MathieuFactory, TwoDofFactory, driveline_factory
 from hill.sweep import SerialExecutor
 from hill.trace import trace_boundaries as trace_classic
@@ -73,7 +73,9 @@ def two_dof() -> None:
     wall = time.perf_counter() - t
     xs, ys = np.linspace(x0, x1, 81), np.linspace(y0, y1, 13)
     grid = stability_chart(fac, ("omega", xs), ("eps", ys), executor=SerialExecutor(), progress=False)
-    lines = [np.column_stack([(b.x - x0) / (x1 - x0), (b.y - y0) / (y1 - y0)]) for b in bl]
+    # curves that end on the domain edge are extended past it, as the classifier does,
+    # so that grid edges lying on the domain edge count their crossing
+    lines = [_extend_ends(np.column_stack([(b.x - x0) / (x1 - x0), (b.y - y0) / (y1 - y0)])) for b in bl]
     total = missed = 0
     for iy in range(ys.size):
         for ix in range(xs.size):

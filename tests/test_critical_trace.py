@@ -7,9 +7,11 @@ import pytest
 import scipy.linalg
 import scipy.special as sp
 
+from hill.chart import stability_chart
 from hill.continuation import TraceSettings, trace_boundaries
 from hill.continuation.curve import BoundaryEquation
 from hill.continuation.operator import HillOperator, bordered_solve, symmetrize
+from hill.continuation.results import _crossing_count, _extend_ends
 from hill.examples import mathieu
 from hill.models import MathieuFactory, TwoDofFactory
 from hill.sweep import SerialExecutor
@@ -127,6 +129,32 @@ def test_jacobian_matches_differences_with_omega_on_an_axis():
         # quadratic in it): first-order error h |F''| / 2, about 1e-7 of |J|;
         # the central difference here is good to ~h^2 = 1e-12
         assert np.allclose(J[:, i], fd, rtol=0, atol=1e-6 * np.abs(J).max())
+
+
+def test_two_dof_every_grid_crossing_traced():
+    """Principal and sum-combination zones of a damped 2-DOF system: every verdict
+    change between neighbours of an 81 x 13 reference grid is crossed by a traced curve."""
+    fac = TwoDofFactory()
+    (x0, x1), (y0, y1) = (0.8, 4.8), (0.0, 0.6)
+    bl = trace_boundaries(fac, (x0, x1), (y0, y1), executor=SerialExecutor())
+    assert {b.crossing for b in bl} >= {"-1", "complex"}  # principal and combination zones
+    xs, ys = np.linspace(x0, x1, 81), np.linspace(y0, y1, 13)
+    grid = stability_chart(fac, ("omega", xs), ("eps", ys), executor=SerialExecutor(), progress=False)
+    # curves ending on the domain edge are extended past it (as the classifier
+    # does), so that grid edges lying on the domain edge count their crossing
+    lines = [_extend_ends(np.column_stack([(b.x - x0) / (x1 - x0), (b.y - y0) / (y1 - y0)])) for b in bl]
+    missed = total = 0
+    for iy in range(ys.size):
+        for ix in range(xs.size):
+            for jy, jx in ((iy, ix + 1), (iy + 1, ix)):
+                if jy >= ys.size or jx >= xs.size or grid.stable[iy, ix] == grid.stable[jy, jx]:
+                    continue
+                total += 1
+                a = np.array([[(xs[ix] - x0) / (x1 - x0), (ys[iy] - y0) / (y1 - y0)]])
+                b = np.array([[(xs[jx] - x0) / (x1 - x0), (ys[jy] - y0) / (y1 - y0)]])
+                missed += int(_crossing_count(a, b, lines)[0] % 2 == 0)
+    assert total > 50  # the window holds several zones
+    assert missed == 0, f"{missed} of {total} grid crossings not traced"
 
 
 def test_settings_are_validated():
