@@ -83,15 +83,18 @@ def test_mathieu_unstable_classifier_against_exact_chart(mathieu_trace):
 
 
 @pytest.mark.parametrize("fn,half", [(lambda q: sp.mathieu_a(0, q), False), (lambda q: sp.mathieu_b(1, q), True),
-                                     (lambda q: sp.mathieu_a(1, q), True)])
+                                     (lambda q: sp.mathieu_a(1, q), True), (lambda q: sp.mathieu_b(2, q), False)])
 def test_bordered_scalar_vanishes_at_characteristic_values(fn, half):
     q = 1.7
     a0 = fn(q)
     op = HillOperator(mathieu(a0, q), 12, half)
     # borders from a generic symmetric vector, sharpened by three rounds of
-    # inverse iteration at the root (converging to the null vector of T(0))
+    # inverse iteration at the root (converging to the null vector of T(0)).
+    # Complex, so that it holds both parities: Mathieu's T also commutes with
+    # k -> -k, and a real start symmetrizes to a cosine series, blind to the
+    # sine-type (b_r) null vectors
     rng = np.random.default_rng(1)
-    b = c = symmetrize(op, rng.standard_normal(op.rows) + 0j)
+    b = c = symmetrize(op, rng.standard_normal(op.rows) + 1j * rng.standard_normal(op.rows))
     values = []
     for da in (0.0, -1e-4, 1e-4):  # the null vector at the root first, then either side
         lu = scipy.linalg.lu_factor(HillOperator(mathieu(a0 + da, q), 12, half).matrix(0.0))
