@@ -279,6 +279,8 @@ class PeriodicSystem:
         """
         Mc = self.coefficients["M"]
         H = (Mc.shape[0] - 1) // 2
+        if H and self._mass_certified_by_mean(Mc):
+            return
         h = np.arange(-H, H + 1)
         L = self.omega * float(sum(abs(k) * np.linalg.norm(Mc[k + H], 2) for k in h if k))
         samples = max(16, MASS_SAMPLES_PER_HARMONIC * (H + 1)) if H else 1
@@ -307,6 +309,25 @@ class PeriodicSystem:
                     f"condition not certified below {MAX_MASS_CONDITION:.0e}"
                 )
             samples *= 2
+
+    @staticmethod
+    def _mass_certified_by_mean(Mc: np.ndarray) -> bool:
+        """One-SVD sufficient test: ``M(t) = M_0 + E(t)`` with ``|E(t)|_2 <= e``.
+
+        ``e = sum_{h != 0} |M_h|_F`` bounds the modulation at every ``t``
+        (the Frobenius norm bounds the 2-norm), so the singular values of
+        ``M(t)`` stay within ``e`` of those of the mean ``M_0`` (Weyl).  If
+        ``(sigma_max(M_0) + e) / (sigma_min(M_0) - e)`` is below the limit,
+        the condition is certified for the whole period; otherwise the
+        sampled check decides.  Masses modulated by a small fraction of
+        their mean (misalignment, small asymmetry) pass with one SVD.
+        """
+        H = (Mc.shape[0] - 1) // 2
+        e = float(sum(np.linalg.norm(Mc[k]) for k in range(Mc.shape[0]) if k != H))
+        with np.errstate(all="ignore"):
+            sv = np.linalg.svd(Mc[H], compute_uv=False)
+        lower, upper = float(sv[-1]) - e, float(sv[0]) + e
+        return bool(np.isfinite(upper) and lower > 0 and upper / lower <= MAX_MASS_CONDITION)
 
     # ------------------------------------------------------------- properties
     @property

@@ -81,3 +81,37 @@ def test_complex_coefficients_allowed():
     s = hill.PeriodicSystem.from_fourier(1.0, M=[[1.0]], K={0: [[1.0 + 0.1j]]})
     assert not s.is_real
     assert np.iscomplexobj(s.at(0.0)[2])
+
+
+def test_mass_mean_bound_is_sufficient_and_falls_back_to_sampling():
+    """The one-SVD mass test (Weyl's bound about the mean) never accepts a bad mass.
+
+    Where it accepts, the condition number on a fine sampling of the period
+    must be within the limit; where the modulation is too large for it
+    (diag(1 + 0.9 cos, 1 - 0.9 cos): e = 1.27 > sigma_min(M_0) = 1), the
+    sampled check must still accept the mass (its true condition is 19).
+    """
+    from hill.system import MAX_MASS_CONDITION, PeriodicSystem, _evaluate_many
+
+    rng = np.random.default_rng(4)
+    accepted = 0
+    for _ in range(40):
+        M0 = rng.standard_normal((4, 4)) + 4 * np.eye(4)
+        Mc, Ms = (rng.uniform(0, 0.6) * rng.standard_normal((4, 4)) for _ in range(2))
+        try:
+            s = hill.PeriodicSystem.from_fourier(1.0, M={0: M0, 1: (Mc, Ms)}, K=np.eye(4))
+        except ValueError:
+            continue
+        if PeriodicSystem._mass_certified_by_mean(s.coefficients["M"]):
+            accepted += 1
+            sv = np.linalg.svd(_evaluate_many(s.coefficients["M"], 1.0, np.linspace(0, 2 * np.pi, 4001)),
+                               compute_uv=False)
+            assert np.all(sv[:, 0] / sv[:, -1] <= MAX_MASS_CONDITION)
+            assert sv[:, -1].min() > 0
+    assert accepted >= 5  # the draw has small modulations too: the fast path is exercised
+    wide = {0: np.eye(2), 1: (np.diag([0.9, -0.9]), np.zeros((2, 2)))}
+    s = hill.PeriodicSystem.from_fourier(1.0, M=wide, K=np.eye(2))
+    assert not PeriodicSystem._mass_certified_by_mean(s.coefficients["M"])
+    with pytest.raises(ValueError, match="singular"):
+        hill.PeriodicSystem.from_fourier(1.0, M={0: np.eye(2), 1: (np.diag([1.0, 0.5]), np.zeros((2, 2)))},
+                                         K=np.eye(2))
