@@ -4,8 +4,9 @@ import math
 
 import numpy as np
 import pytest
-import scipy.linalg
 import scipy.special as sp
+
+import hill
 
 from hill.chart import stability_chart
 from hill.continuation import TraceSettings, trace_boundaries
@@ -97,7 +98,7 @@ def test_bordered_scalar_vanishes_at_characteristic_values(fn, half):
     b = c = symmetrize(op, rng.standard_normal(op.rows) + 1j * rng.standard_normal(op.rows))
     values = []
     for da in (0.0, -1e-4, 1e-4):  # the null vector at the root first, then either side
-        lu = scipy.linalg.lu_factor(HillOperator(mathieu(a0 + da, q), 12, half).matrix(0.0))
+        lu = HillOperator(mathieu(a0 + da, q), 12, half).factor(0.0)
         for _ in range(3):
             g, x, y = bordered_solve(lu, b, c)
             nb, nc = symmetrize(op, y), symmetrize(op, x)
@@ -176,3 +177,27 @@ def test_library_call_prints_nothing(capsys):
                      settings=TraceSettings(scan=(5, 5)))
     out = capsys.readouterr()
     assert out.out == "" and out.err == ""
+
+
+@pytest.mark.parametrize("half", [False, True])
+def test_banded_factor_and_block_forms_match_the_dense_operator(half):
+    """Band-storage LU solves and block-summed forms against the dense T(lam) and numpy."""
+    d = hill.Driveline.offset(4.0, c_d=0.004)
+    op = HillOperator(d.system(0.61), 5, half)
+    lam = 0.013 + 0.4j
+    T = op.matrix(lam)
+    assert op.H == 1 and np.count_nonzero(np.abs(T) > 0) < 0.3 * T.size  # block-tridiagonal
+    rng = np.random.default_rng(3)
+    b, y, x = (rng.standard_normal(op.rows) + 1j * rng.standard_normal(op.rows) for _ in range(3))
+    lu = op.factor(lam)
+    # solves of a matrix of condition ~1e4 to rounding: 1e-10 relative
+    assert np.allclose(T @ lu.solve(b), b, rtol=0, atol=1e-10 * np.linalg.norm(b))
+    assert np.allclose(T.conj().T @ lu.solve(b, conjugate_transpose=True), b, rtol=0, atol=1e-10 * np.linalg.norm(b))
+    scale = np.linalg.norm(T) * np.linalg.norm(x) * np.linalg.norm(y)
+    assert abs(op.form(y, x, lam) - np.vdot(y, T @ x)) < 1e-13 * scale
+    Td = op.derivative(lam)
+    # dT/dlam against a central difference of the dense matrix (h^2 error ~1e-12)
+    h = 1e-6
+    assert np.allclose(Td, (op.matrix(lam + h) - op.matrix(lam - h)) / (2 * h), rtol=0, atol=1e-7 * np.abs(Td).max())
+    assert abs(op.form(y, x, lam, derivative=True) - np.vdot(y, Td @ x)) < 1e-13 * np.linalg.norm(Td) * \
+        np.linalg.norm(x) * np.linalg.norm(y)

@@ -24,11 +24,9 @@ failed or too sharp step.
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.linalg
 
 from .operator import HillOperator, bordered_solve, symmetrize
 
@@ -107,11 +105,10 @@ class BoundaryEquation:
             return Vertex(w, np.full(self.dim - 1, np.nan), complex("nan"), None, None, 0.0, None, None, None)
         op = HillOperator(system, self.N, self.half)
         lam = self.lam(w, system.omega)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # an exactly singular pivot is a root, not an error
-            lu = scipy.linalg.lu_factor(op.matrix(lam), check_finite=False)
+        lu = op.factor(lam)
         self.evaluations += 1
-        g, x, y = bordered_solve(lu, *borders)
+        with np.errstate(all="ignore"):  # an exactly singular pivot is a root, not an error
+            g, x, y = bordered_solve(lu, *borders)
         return Vertex(w, self._F(g), g, x, y, lam, system, op, lu)
 
     def _F(self, g) -> np.ndarray:
@@ -150,21 +147,34 @@ class BoundaryEquation:
             # the change of the frequencies i nu omega (omega may be an axis)
             # (lam = i t omega moves with omega too)
             d_i, d_0 = op_i._powers(self.lam(w, op_i.system.omega)), v.op._powers(v.lam)
-            dX = op_i.X - v.op.X
-            form = sum(np.vdot(v.y, dX[p] @ (d_i[p] * v.x) + v.op.X[p] @ ((d_i[p] - d_0[p]) * v.x))
-                       for p in range(v.op.P))
+            op_0, dcoef = _common_blocks(v.op, op_i)
+            form = op_0.form(v.y, v.x, v.lam, coef=dcoef, powers=d_i) + v.op.form(v.y, v.x, v.lam, powers=d_i - d_0)
             cols.append(-form / h)
-        Tl_x = v.op.derivative(v.lam) @ v.x
+        denom = v.op.form(v.y, v.x, v.lam, derivative=True)  # y^H T'(lam) x
         if not self.real:
-            cols.append(-1j * v.system.omega * np.vdot(v.y, Tl_x))
+            cols.append(-1j * v.system.omega * denom)
         dg = np.array(cols)
         J = np.vstack([dg.real]) if self.real else np.vstack([dg.real, dg.imag])
         # d lam = dg / (y^H T' x): first-order perturbation of the crossing exponent
-        denom = np.vdot(v.y, Tl_x)
         with np.errstate(divide="ignore", invalid="ignore"):
             v.sensitivity = (dg[:2] / denom).real / self.scale
         v.J = J
         return J
+
+
+def _common_blocks(op, op_i):
+    """``(operator, op_i.coef - op.coef)`` on the wider of the two block bandwidths.
+
+    The bandwidth changes where a modulation vanishes (zero misalignment):
+    the narrower operator's blocks are padded with zero harmonics.
+    """
+    H = max(op.H, op_i.H)
+
+    def pad(o):
+        extra = H - o.H
+        return np.pad(o.coef, ((0, 0), (extra, extra), (0, 0), (0, 0))) if extra else o.coef
+
+    return (op if op.H == H else op_i), pad(op_i) - pad(op)
 
 
 def _phase(s: complex, real: bool) -> complex:
@@ -201,6 +211,7 @@ def correct(eq: BoundaryEquation, w0, J, borders, a, a0, xtol: float, max_steps:
     """
     J = np.array(J, float)
     v = eq.evaluate(w0, borders)
+    last = math.inf
     for _ in range(max_steps):
         A = np.vstack([J, a])
         r = np.concatenate([v.F, [np.dot(a, v.w) - a0]])
@@ -210,6 +221,13 @@ def correct(eq: BoundaryEquation, w0, J, borders, a, a0, xtol: float, max_steps:
             dw = np.linalg.solve(A, -r)
         except np.linalg.LinAlgError:
             return v, False
+        size = float(np.max(np.abs(dw)))
+        if size <= xtol:
+            # the Newton step estimates the distance to the root: v is within xtol
+            return v, _inside(v.w, 0.05)
+        if size > last:  # growing steps: diverging, or too far for the Jacobian
+            return v, False
+        last = size
         nv = eq.evaluate(v.w + dw, borders)
         if not np.all(np.isfinite(nv.F)):
             return v, False
@@ -219,8 +237,6 @@ def correct(eq: BoundaryEquation, w0, J, borders, a, a0, xtol: float, max_steps:
         v = nv
         if not _inside(v.w, 0.05):
             return v, False
-        if np.max(np.abs(dw)) <= xtol:
-            return v, True
     return v, False
 
 
@@ -264,6 +280,7 @@ def follow(eq: BoundaryEquation, start: Vertex, borders, direction: int, h0: flo
     v = start
     t = t0 = tangent(v.J) * direction
     h = h0
+    bend = np.zeros_like(t)
     out: list = []
     while True:
         if len(out) >= settings.max_points:
@@ -288,7 +305,8 @@ def follow(eq: BoundaryEquation, start: Vertex, borders, direction: int, h0: flo
             if h < settings.min_step:
                 return out, "lost"
             continue
-        wp = v.w + h * t
+        # second-order predictor: the tangent's turn per unit length over the last step
+        wp = v.w + h * t + (0.5 * h * h) * bend
         nv, ok = correct(eq, wp, v.J, borders, t, float(np.dot(t, wp)), settings.xtol, settings.max_newton)
         disp = float(np.linalg.norm(nv.w[:2] - wp[:2])) if ok else math.inf
         if ok and disp <= 0.3 * h and _inside(nv.w):
@@ -299,6 +317,7 @@ def follow(eq: BoundaryEquation, start: Vertex, borders, direction: int, h0: flo
             turn = math.acos(max(-1.0, min(1.0, float(np.dot(nt, t))))) if np.all(np.isfinite(nt)) else math.pi
             if turn <= settings.max_turn or h <= 4 * settings.min_step:
                 out.append(nv2)
+                bend = (nt - t) / float(np.linalg.norm(nv2.w - v.w))
                 borders, v, t = nb, nv2, nt
                 # closed: back at the start, heading the way the branch left it
                 # (a tongue's other side passes near the start heading the other way)

@@ -33,15 +33,15 @@ change ``dT`` is ``dg = -y^H dT x``.
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg
+from scipy.linalg.lapack import zgbtrf as _gbtrf, zgbtrs as _gbtrs
 
 from ..system import PeriodicSystem
 
-__all__ = ["HillOperator", "bordered_solve", "symmetrize"]
+__all__ = ["BandedLU", "HillOperator", "bordered_solve", "symmetrize"]
 
 
 class HillOperator:
-    """``T(lam)`` of one system on one harmonic set, as a dense matrix.
+    """``T(lam)`` of one system on one harmonic set, kept as its coefficient blocks.
 
     Parameters
     ----------
@@ -54,9 +54,13 @@ class HillOperator:
 
     Notes
     -----
-    The matrix has ``(2N+1) n`` rows for ``n`` degrees of freedom (half the
-    first-order Hill matrix of a second-order system); its LU factorisation
-    costs a fraction of a millisecond for the paper's 9-DOF driveline.
+    ``T`` has ``(2N+1) n`` rows for ``n`` degrees of freedom (half the
+    first-order Hill matrix of a second-order system) and is block-banded
+    with ``H`` block diagonals each side for coefficients with ``H``
+    harmonics.  It is factorised in LAPACK band storage (``zgbtrf``:
+    ``O(N H^2 n^3)`` work instead of ``O(N^3 n^3)``), and its bilinear forms
+    ``y^H T x`` are summed block by block; the dense matrix is formed only
+    on request (:meth:`matrix`).
     """
 
     def __init__(self, system: PeriodicSystem, N: int, half: bool = False):
@@ -69,23 +73,20 @@ class HillOperator:
             minus_i = np.zeros_like(A)
             minus_i[H] = -np.eye(A.shape[1])
             coef = [A, minus_i]
-        coef = np.stack(coef)  # (P, 2H+1, n, n)
-        self.P, self.n = coef.shape[0], coef.shape[2]
         m = np.arange(-N - 1 if half else -N, N + 1)
         self.nu = m + (0.5 if half else 0.0)
-        K, n = m.size, self.n
-        # block-Toeplitz: block (i, j) holds X^(p)_{i-j}, written one block
-        # diagonal at a time (2H+1 of them) into the zero matrix
-        X = np.zeros((self.P, K, n, K, n), complex)
-        for h in range(-min(H, K - 1), min(H, K - 1) + 1):
-            i = np.arange(max(h, 0), K + min(h, 0))
-            X[:, i, :, i - h, :] = coef[:, h + H][None]  # advanced indices first: (len(i), P, n, n)
-        #: block-Toeplitz coefficient matrices X^(p), (P, R, R)
-        self.X = X.reshape(self.P, K * n, K * n)
-        self.rows = K * self.n
+        self.blocks = m.size
+        # harmonics beyond the block count never reach the matrix
+        Hc = min(H, self.blocks - 1)
+        #: coefficient blocks X^(p)_h, shape (P, 2Hc+1, n, n); index h + Hc holds harmonic h
+        self.coef = np.stack(coef)[:, H - Hc:H + Hc + 1]
+        self.H = Hc
+        self.P, self.n = self.coef.shape[0], self.coef.shape[2]
+        self.rows = self.blocks * self.n
         self._freq = 1j * system.omega * np.repeat(self.nu, self.n)  # i nu omega per column
 
     def _powers(self, lam: complex, derivative: bool = False) -> np.ndarray:
+        """``(lam + i nu omega)^p`` (or its ``lam`` derivative) per column, shape ``(P, R)``."""
         mu = lam + self._freq
         out = np.empty((self.P, mu.size), complex)
         if derivative:
@@ -100,15 +101,60 @@ class HillOperator:
                 out[p] = out[p - 1] * mu
         return out
 
+    def _blocks_at(self, d: np.ndarray, coef=None) -> np.ndarray:
+        """Blocks ``B[h, j] = sum_p X^(p)_h d_p(j)`` (column scaling per block column), ``(2H+1, K, n, n)``."""
+        coef = self.coef if coef is None else coef
+        dj = d.reshape(self.P, self.blocks, self.n)
+        return np.einsum("phab,pjb->hjab", coef, dj)
+
     def matrix(self, lam: complex) -> np.ndarray:
-        """``T(lam)``, shape ``(R, R)``."""
-        d = self._powers(lam)
-        return np.einsum("prc,pc->rc", self.X, d)
+        """``T(lam)`` as a dense matrix, shape ``(R, R)``."""
+        return self._dense(self._blocks_at(self._powers(lam)))
 
     def derivative(self, lam: complex) -> np.ndarray:
-        """``dT/dlam`` at ``lam``."""
-        d = self._powers(lam, derivative=True)
-        return np.einsum("prc,pc->rc", self.X, d)
+        """``dT/dlam`` at ``lam`` as a dense matrix."""
+        return self._dense(self._blocks_at(self._powers(lam, derivative=True)))
+
+    def _dense(self, B: np.ndarray) -> np.ndarray:
+        K, n = self.blocks, self.n
+        T = np.zeros((K, n, K, n), complex)
+        for h in range(-self.H, self.H + 1):
+            j = np.arange(max(-h, 0), K - max(h, 0))
+            T[j + h, :, j, :] = B[h + self.H, j]
+        return T.reshape(K * n, K * n)
+
+    def factor(self, lam: complex) -> "BandedLU":
+        """LU factors of ``T(lam)`` in band storage."""
+        K, n, H = self.blocks, self.n, self.H
+        B = self._blocks_at(self._powers(lam))
+        kl = ku = (H + 1) * n - 1
+        # band storage: entry (r, c) of T at ab[kl + ku + r - c, c]
+        ab = np.zeros((2 * kl + ku + 1, K, n), complex)
+        a = np.arange(n)
+        for h in range(-H, H + 1):
+            j = np.arange(max(-h, 0), K - max(h, 0))
+            # row r = (j + h) n + a, column c = j n + b: offset r - c = h n + a - b
+            off = kl + ku + h * n + a[:, None] - a[None, :]  # (a, b)
+            ab[off[None, :, :], j[:, None, None], a[None, None, :]] = B[h + H, j]
+        return BandedLU(ab.reshape(ab.shape[0], K * n), kl, ku)
+
+    def form(self, y: np.ndarray, x: np.ndarray, lam: complex, *, derivative: bool = False,
+             coef=None, powers=None) -> complex:
+        """``y^H T(lam) x`` (or ``y^H T'(lam) x``) summed block by block.
+
+        ``coef`` replaces the coefficient blocks (for a difference of two
+        operators on one harmonic set) and ``powers`` the column factors.
+        """
+        d = self._powers(lam, derivative) if powers is None else powers
+        coef = self.coef if coef is None else coef
+        K, n, H = self.blocks, self.n, self.H
+        xs = (d * x[None, :]).reshape(self.P, K, n)
+        ys = np.conj(y).reshape(K, n)
+        total = 0j
+        for h in range(-H, H + 1):
+            j = np.arange(max(-h, 0), K - max(h, 0))
+            total += np.einsum("ja,pab,pjb->", ys[j + h], coef[:, h + H], xs[:, j])
+        return complex(total)
 
     def reverse(self, v: np.ndarray) -> np.ndarray:
         """``J v``: the harmonic blocks of ``v`` in reverse order."""
@@ -127,6 +173,33 @@ class HillOperator:
         keep = (labels >= first) & (labels < first + self.nu.size)
         out[labels[keep] - first] = Q[keep]
         return out.reshape(-1)
+
+
+class BandedLU:
+    """LU factors of a band matrix (LAPACK ``zgbtrf``) and its solves.
+
+    Parameters
+    ----------
+    ab : ndarray, shape (2 kl + ku + 1, R)
+        The matrix in LAPACK band storage (rows ``kl..`` hold the band).
+    kl, ku : int
+        Sub- and superdiagonals.
+    """
+
+    def __init__(self, ab: np.ndarray, kl: int, ku: int):
+        self.kl, self.ku = kl, ku
+        self.lu, self.ipiv, info = _gbtrf(ab, kl, ku, overwrite_ab=1)
+        if info < 0:
+            raise ValueError(f"zgbtrf: illegal argument {-info}")
+        #: an exactly zero pivot (the matrix is singular to working precision)
+        self.singular = info > 0
+
+    def solve(self, rhs: np.ndarray, conjugate_transpose: bool = False) -> np.ndarray:
+        """``T^{-1} rhs`` or ``T^{-H} rhs``."""
+        x, info = _gbtrs(self.lu, self.kl, self.ku, rhs, self.ipiv, trans=2 if conjugate_transpose else 0)
+        if info != 0:
+            raise ValueError(f"zgbtrs: illegal argument {-info}")
+        return x
 
 
 def symmetrize(op: HillOperator, v: np.ndarray) -> np.ndarray:
@@ -152,8 +225,8 @@ def bordered_solve(lu, b: np.ndarray, c: np.ndarray):
 
     Parameters
     ----------
-    lu : tuple
-        LU factors of ``T`` (:func:`scipy.linalg.lu_factor`).
+    lu : BandedLU
+        Factors of ``T`` (:meth:`HillOperator.factor`).
     b, c : ndarray
         Bordering vectors.
 
@@ -163,7 +236,7 @@ def bordered_solve(lu, b: np.ndarray, c: np.ndarray):
     x, y : ndarray
         ``T x = -g b``, ``c^H x = 1``; ``T^H y`` parallel to ``c``, ``b^H y = 1``.
     """
-    u = scipy.linalg.lu_solve(lu, b, check_finite=False)
-    z = scipy.linalg.lu_solve(lu, c, trans=2, check_finite=False)
+    u = lu.solve(b)
+    z = lu.solve(c, conjugate_transpose=True)
     g = -1.0 / np.vdot(c, u)
     return g, -g * u, z / np.vdot(b, z)

@@ -227,7 +227,8 @@ class _Tracer:
         tolerance, as at the Jordan block where two exponents of an
         undamped system meet, or the gradient is not finite), the vertex is
         bracketed instead: the verdicts at ``BRACKET`` either side along
-        the normal must differ, and the bound is that distance.
+        the normal must differ, and the bound is that distance.  The
+        bracket is also tried where the analysis's bound is looser than it.
         """
         if "status" in v.data:
             return v.data["status"]
@@ -252,6 +253,13 @@ class _Tracer:
                 v.data["harmonics_short"] = r.harmonics
         if out is None:
             out = self._bracket(v)
+        elif out[0] == CERTIFIED and not out[1] <= BRACKET * float(np.linalg.norm(self.scale)):
+            # a flat exponent (small gradient, or the Jordan block of an undamped
+            # crossing where the gradient is a rounding artefact) gives a loose
+            # bound; the bracket certifies to its half-width when it can
+            tighter = self._bracket(v)
+            if tighter[0] == CERTIFIED:
+                out = tighter
         v.data["status"] = out
         return out
 

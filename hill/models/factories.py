@@ -21,6 +21,7 @@ locations as points of the chart.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import warnings
 from dataclasses import dataclass
@@ -250,10 +251,7 @@ class DrivelineFactory:
         f0 = float(root[k])
         model, _ = self.model(*root)
         tolerance = LABEL_TOLERANCE * max(f0, 1.0)
-        try:
-            f_w = model.replace(delta=0.0, gamma=0.0, tau=0.0).whirl_speeds().f_w
-        except Exception:  # the label is a convenience; never fail on it
-            f_w = math.inf
+        f_w = _whirl_speed(model.replace(delta=0.0, gamma=0.0, tau=0.0))
         other = self.y if k == 0 else self.x
         at_zero = other not in WHIRL_FREE_AXES or abs(float(root[1 - k])) <= WHIRL_ZERO
         if abs(f0 - f_w) < tolerance and at_zero:
@@ -289,6 +287,19 @@ class DrivelineFactory:
         out["x"], out["y"] = self.x, self.y
         out["tau_max"] = self.driveline.tau_max
         return out
+
+
+@functools.lru_cache(maxsize=64)
+def _whirl_speed(model) -> float:
+    """The nominal whirl speed ``f_w`` of a (hashable, frozen) driveline, kept per model.
+
+    Every curve of one chart labels against the same aligned, unloaded
+    model; its bracketing search is run once.
+    """
+    try:
+        return float(model.whirl_speeds().f_w)
+    except Exception:  # the label is a convenience; never fail on it
+        return math.inf
 
 
 def driveline_factory(driveline=None, x: str = "f0", y: str = "offset_deg", **fixed) -> DrivelineFactory:
