@@ -333,6 +333,28 @@ def _run_chunk(factory, points, method, tol, options, parent_pid):
     return records, reasons
 
 
+def _run_chain(factory, points, guess, method, tol, options, parent_pid):
+    """Worker task: evaluate points in order, each warm-started from the last converged one.
+
+    The first point starts from ``guess`` (a result, or None).  Returns the
+    ``(record, reason, result)`` triple of :func:`evaluate_point` per point,
+    with the full results (a caller that keeps them: the tracers' probe).
+    """
+    if os.getpid() != parent_pid:
+        limit_blas_threads(1)
+    options = options or {}
+    warm = method == "hill" and "harmonics" not in options and "guess" not in options
+    out = []
+    previous = guess if warm else None
+    for x, y in points:
+        opts = options if previous is None else {**options, "guess": previous}
+        record, reason, result = evaluate_point(factory, float(x), float(y), method, tol, opts)
+        if warm and result is not None and result.converged:
+            previous = result
+        out.append((record, reason, result))
+    return out
+
+
 # -------------------------------------------------------------------- cache
 def sweep_key(factory, points: np.ndarray, method: str, tol: float, options: dict,
               chunk_size: int) -> str:

@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
-from ..sweep import WarmStarts, check_method, evaluate_point
+import os
+
+import numpy as np
+
+from ..sweep import WarmStarts, _run_chain, check_method, evaluate_point
 
 __all__ = ["Probe"]
 
@@ -46,14 +50,39 @@ class Probe:
         self.unconverged = 0
         self.failures: dict = {}
 
-    def __call__(self, x: float, y: float):
-        """The result at ``(x, y)`` (None if the system or its analysis raised)."""
-        key = (float(x), float(y))
-        if key in self._memo:
-            return self._memo[key]
+    def prefetch(self, points, executor=None) -> None:
+        """Analyse many points at once (results kept for later calls).
+
+        The points not yet kept are cut into one run per worker, in the
+        order given (neighbours along a curve stay in one run and warm-start
+        each other); each run starts from the kept result nearest its first
+        point.  Without an executor, or with one point, this is a loop.
+
+        Parameters
+        ----------
+        points : iterable of (float, float)
+        executor : concurrent.futures.Executor, optional
+        """
+        todo = list(dict.fromkeys((float(x), float(y)) for x, y in points if (float(x), float(y)) not in self._memo))
+        workers = getattr(executor, "_max_workers", 1) if executor is not None else 1
+        if executor is None or workers <= 1 or len(todo) < 2:
+            for key in todo:
+                self(*key)
+            return
+        runs = np.array_split(np.arange(len(todo)), min(workers, len(todo)))
+        parent = os.getpid()
+        futures = []
+        for run in runs:
+            pts = [todo[i] for i in run]
+            guess = self._starts.options(self.options, pts[0]).get("guess")
+            futures.append((pts, executor.submit(_run_chain, self.factory, pts, guess, self.method, self.tol,
+                                                 self.options, parent)))
+        for pts, future in futures:
+            for key, (_, reason, result) in zip(pts, future.result()):
+                self._keep(key, reason, result)
+
+    def _keep(self, key, reason, result) -> None:
         self.evaluations += 1
-        _, reason, result = evaluate_point(self.factory, *key, self.method, self.tol,
-                                           self._starts.options(self.options, key))
         if result is None:
             self.failures[key] = reason
         elif not result.converged:
@@ -61,4 +90,13 @@ class Probe:
         else:
             self._starts.add(key, result)
         self._memo[key] = result
+
+    def __call__(self, x: float, y: float):
+        """The result at ``(x, y)`` (None if the system or its analysis raised)."""
+        key = (float(x), float(y))
+        if key in self._memo:
+            return self._memo[key]
+        _, reason, result = evaluate_point(self.factory, *key, self.method, self.tol,
+                                           self._starts.options(self.options, key))
+        self._keep(key, reason, result)
         return result

@@ -275,7 +275,15 @@ def _parity_stable(boundaries, scan, x, y) -> np.ndarray:
     y0, y1 = scan.y[0], scan.y[-1]
     sx, sy = (x1 - x0) or 1.0, (y1 - y0) or 1.0
     targets = np.column_stack([(x - x0) / sx, (y - y0) / sy])
-    SX, SY = np.meshgrid((scan.x - x0) / sx, (scan.y - y0) / sy)
+    lines = [_extend_ends(np.column_stack([(b.points[:, 0] - x0) / sx, (b.points[:, 1] - y0) / sy]))
+             for b in boundaries]
+    return _parity_verdict(scan, lines, targets)
+
+
+def _parity_verdict(scan, lines, targets) -> np.ndarray:
+    """Stable verdict at unit-square ``targets`` (m, 2) from the scan and unit-square polylines."""
+    SX, SY = np.meshgrid((scan.x - scan.x[0]) / ((scan.x[-1] - scan.x[0]) or 1.0),
+                         (scan.y - scan.y[0]) / ((scan.y[-1] - scan.y[0]) or 1.0))
     good = ~np.isnan(scan.growth.ravel())
     anchors = np.column_stack([SX.ravel(), SY.ravel()])[good]
     verdict = scan.stable.ravel()[good]
@@ -291,9 +299,7 @@ def _parity_stable(boundaries, scan, x, y) -> np.ndarray:
     if missing.any():
         d = np.linalg.norm(targets[missing, None, :] - anchors[None], axis=2)
         nearest[missing] = d.argmin(axis=1)
-    lines = [_extend_ends(np.column_stack([(b.points[:, 0] - x0) / sx, (b.points[:, 1] - y0) / sy]))
-             for b in boundaries]
-    flips = _crossing_count(anchors[nearest], targets, lines) % 2 == 1
+    flips = _crossing_count(anchors[nearest], targets, lines) % 2 == 1 if lines else np.zeros(len(targets), bool)
     return verdict[nearest] ^ flips
 
 

@@ -18,7 +18,8 @@ from ..sweep import CROSSINGS, SerialExecutor, check_method, default_workers
 from .curve import BoundaryEquation, FollowSettings, correct, follow
 from .operator import HillOperator
 from .probe import Probe
-from .results import Boundary, BoundaryList, _crossing_count, _distance_to_polyline, _extend_ends, scan_edges
+from .results import (Boundary, BoundaryList, _crossing_count, _distance_to_polyline, _extend_ends,
+                      _parity_verdict, scan_edges)
 
 __all__ = ["TraceSettings", "trace_boundaries"]
 
@@ -114,6 +115,7 @@ class _Tracer:
                                      xtol=settings.xtol, max_points=settings.max_points)
         self.factorisations = 0
         self.systems = 0
+        self.executor = None  # batches of full analyses run here when set
 
     def point(self, w):
         p = self.origin + self.scale * np.asarray(w[:2], float)
@@ -121,6 +123,10 @@ class _Tracer:
 
     def analyse(self, w):
         return self.probe(*self.point(w))
+
+    def analyse_many(self, ws) -> None:
+        """Full analyses of many unit points at once, on the executor (kept by the probe)."""
+        self.probe.prefetch([self.point(w) for w in ws], self.executor)
 
     # ---------------------------------------------------------------- seed
     def seed(self, wa, wb, axis: int):
@@ -283,13 +289,15 @@ class _Tracer:
     def certify(self, eq, verts):
         k = int(self.settings.certify_every)
         idx = sorted(set(range(0, len(verts), k)) | {len(verts) - 1})
+        self.analyse_many([verts[i].w for i in idx])
         for i in idx:
             self.status(eq, verts[i])
         # wherever two certified neighbours disagree, certify every vertex between
-        for a, b in zip(idx[:-1], idx[1:]):
-            if verts[a].data["status"][0] != verts[b].data["status"][0]:
-                for i in range(a + 1, b):
-                    self.status(eq, verts[i])
+        between = [i for a, b in zip(idx[:-1], idx[1:])
+                   if verts[a].data["status"][0] != verts[b].data["status"][0] for i in range(a + 1, b)]
+        self.analyse_many([verts[i].w for i in between])
+        for i in between:
+            self.status(eq, verts[i])
 
 
 def _inside(w, slack: float = 1e-9) -> bool:
@@ -412,22 +420,23 @@ def trace_boundaries(
     try:
         scan = stability_chart(factory, (names[0], np.linspace(x0, x1, nx)), (names[1], np.linspace(y0, y1, ny)),
                                method=method, executor=executor, progress=progress, tol=tol, options=options)
+        t_scan = time.perf_counter() - t_start
+        origin, scale = np.array([x0, y0]), np.array([x1 - x0, y1 - y0])
+        probe = Probe(factory, method, tol, options, scale)
+        tracer = _Tracer(factory, origin, scale, probe, settings)
+        tracer.executor = executor
+        seeds = _scan_seeds(scan)
+        lines: list = []
+        traced = []
+        with blas_threads_for(0):  # small dense solves: one BLAS thread, restored after
+            lost_seeds = _trace_seeds(tracer, seeds, lines, traced, progress, t_start)
+            if settings.hints:
+                hinted = _hint_seeds(factory, tracer, (x0, x1), (y0, y1), nx, scan, traced)
+                seeds += hinted
+                lost_seeds += _trace_seeds(tracer, hinted, lines, traced, progress, t_start)
     finally:
         if own:
             executor.shutdown(wait=True, cancel_futures=True)
-    t_scan = time.perf_counter() - t_start
-
-    origin, scale = np.array([x0, y0]), np.array([x1 - x0, y1 - y0])
-    probe = Probe(factory, method, tol, options, scale)
-    tracer = _Tracer(factory, origin, scale, probe, settings)
-    seeds = _scan_seeds(scan)
-    if settings.hints:
-        with blas_threads_for(0):
-            seeds += _hint_seeds(factory, tracer, (x0, x1), (y0, y1), nx)
-    lines: list = []
-    traced = []
-    with blas_threads_for(0):  # small dense solves: one BLAS thread, restored after
-        lost_seeds = _trace_seeds(tracer, seeds, lines, traced, progress, t_start)
     t_trace = time.perf_counter() - t_start - t_scan
 
     boundaries = []
@@ -505,8 +514,16 @@ DUPLICATE = 4 * TraceSettings.chord
 HINT_OFFSETS = (0.0, 1 / 16, -1 / 16, 1 / 8, -1 / 8, 1 / 4, -1 / 4)
 
 
-def _hint_seeds(factory, tracer: _Tracer, x_range, y_range, nx) -> list:
-    """Seed edges around the factory's predicted zone points (zones narrower than the scan)."""
+def _hint_seeds(factory, tracer: _Tracer, x_range, y_range, nx, scan, traced) -> list:
+    """Seed edges around the factory's predicted zone points (zones narrower than the scan).
+
+    Each predicted point is sampled along ``x`` at :data:`HINT_OFFSETS`
+    (in scan spacings), one offset per round for every hint without an
+    unstable sample yet, each round one batch of analyses.  Samples inside
+    a zone already traced (by the scan and the traced pieces' crossings)
+    are not analysed: they cannot show a new zone.  Around an unstable
+    sample a stable point is sought outward.
+    """
     hints = getattr(factory, "hints", None)
     if hints is None:
         return []
@@ -515,24 +532,38 @@ def _hint_seeds(factory, tracer: _Tracer, x_range, y_range, nx) -> list:
     except Exception:  # hints are an optimisation; never fail on them
         return []
     spacing = 1.0 / (nx - 1)
-    out = []
+    unit = []
     for hx, hy in points:
         u = (float(hx) - x_range[0]) / (x_range[1] - x_range[0])
         v = (float(hy) - y_range[0]) / (y_range[1] - y_range[0])
-        if not (0 <= u <= 1 and 0 <= v <= 1):
-            continue
-        v = min(v, 1.0)
-        samples = []
-        for off in HINT_OFFSETS:
-            w = (float(np.clip(u + off * spacing, 0, 1)), v)
-            r = tracer.analyse(w)
-            samples.append((w, None if r is None else r.stable))
+        if 0 <= u <= 1 and 0 <= v <= 1:
+            unit.append((u, min(v, 1.0)))
+    if not unit:
+        return []
+    lines = []
+    for eq, verts, ends in traced:
+        pieces, _ = _pieces(verts, ends)
+        lines += [_extend_ends(np.array([verts[i].w[:2] for i in idx])) for idx, _ in pieces]
+    pending = unit
+    found = []
+    for off in HINT_OFFSETS:
+        if not pending:
+            break
+        ws = [(float(np.clip(u + off * spacing, 0, 1)), v) for u, v in pending]
+        # a sample inside a traced zone cannot show a new one: only the others are analysed
+        open_ = _parity_verdict(scan, lines, np.array(ws))
+        tracer.analyse_many([w for w, o in zip(ws, open_) if o])
+        still = []
+        for p, w, o in zip(pending, ws, open_):
+            r = tracer.analyse(w) if o else None
             if r is not None and not r.stable:
-                break
-        bad = [w for w, s in samples if s is False]
-        if not bad:
-            continue
-        wb = bad[0]
+                found.append(w)  # unstable where the traced curves say stable: an untraced zone
+            else:
+                still.append(p)
+        pending = still
+    out = []
+    for wb in found:
+        v = wb[1]
         # a stable point on either side, stepping outward from the unstable one
         for sign in (1, -1):
             step = spacing / 32
