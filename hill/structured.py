@@ -77,11 +77,14 @@ REMAINDER_FRACTION = 1e-3
 WORKSPACES = 16
 
 #: Inverse-iteration steps for the left eigenvectors, with factors at an
-#: eigenvalue converged to rounding or nearly: one step damps every other
-#: left eigenvector by the last Newton step over its distance (1e-5 at
-#: worst, 1e-10 typically), and the tests compare the resulting corrections
-#: with the dense path's to 1e-9.
-LEFT_STEPS = 1
+#: eigenvalue converged to rounding or nearly: each step damps every other
+#: left eigenvector by the last Newton step over its distance.  One step was
+#: enough for the driveline (the tests compare the resulting corrections with
+#: the dense path's to 1e-9), but not for a 28-DOF beam rotor, whose dense
+#: spectrum of copies puts other eigenvalues within 1e-3 omega: there the
+#: condition numbers of one step were up to 100 times the dense path's (and
+#: the rounding estimate with them); three steps agree with it to 1e-6.
+LEFT_STEPS = 3
 
 
 class Chain:

@@ -8,10 +8,20 @@ holds its time-invariant (nominal) analysis with python-control.
 that charts and tracers evaluate: :func:`driveline_factory` /
 :class:`DrivelineFactory` (with :data:`DRIVELINE_PARAMETERS`),
 :class:`MathieuFactory` and :class:`TwoDofFactory`.
+
+:mod:`hill.models.rotor` builds finite-element rotors (:class:`Rotor` of
+:class:`ShaftElement`, :class:`Disk`, :class:`Bearing`; :func:`jeffcott`)
+with asymmetric shaft sections, and :mod:`hill.models.periodic_terms` the
+periodic building blocks (:func:`rotating_term`, :func:`periodic_support`,
+:func:`assemble`); see ``docs/rotors.md``.
 """
 
 from .driveline import FORCE_NAMES, MATRIX_NAMES, N_DOF, Driveline, ValidityWarning
 from .factories import DRIVELINE_PARAMETERS, DrivelineFactory, MathieuFactory, TwoDofFactory, driveline_factory
+from .periodic_terms import PeriodicTerm, assemble, periodic_support, rotating_term
+from .rotor import Bearing, Disk, Rotor, ShaftElement, jeffcott, rotating_frame_matrix
 
 __all__ = ["Driveline", "ValidityWarning", "MATRIX_NAMES", "FORCE_NAMES", "N_DOF", "DrivelineFactory",
-           "driveline_factory", "MathieuFactory", "TwoDofFactory", "DRIVELINE_PARAMETERS"]
+           "driveline_factory", "MathieuFactory", "TwoDofFactory", "DRIVELINE_PARAMETERS",
+           "PeriodicTerm", "assemble", "periodic_support", "rotating_term",
+           "Rotor", "ShaftElement", "Disk", "Bearing", "jeffcott", "rotating_frame_matrix"]
