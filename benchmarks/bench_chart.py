@@ -1,27 +1,33 @@
-"""Benchmark: the Fig. 4(d) chart as a brute-force grid against boundary tracing.
+"""Benchmark: boundary tracing by the default call against grids and exact curves.
 
-Fig. 4(d): f0 from 0.05 to 4, offset misalignment 0-10 degrees, c_d = 0.004,
-tau = 0.  Prints wall time, Floquet evaluations and the fraction of grid
-cells whose verdict disagrees with the one implied by the traced boundaries
-(:meth:`hill.trace.BoundaryList.stable_mask`).
+Measured in one run, each with its target (issue 11) printed as met or not:
+
+* **Fig. 4(d)** (f0 0.05-4, offset misalignment 0-10 deg, c_d = 0.004,
+  tau = 0) by ``hill.trace_boundaries(factory, range, range)``: wall time
+  (target under 5 s on this 2-core machine); full Floquet analyses against
+  a brute-force grid (400 x 100, or 100 x 25 with ``--quick``; target at
+  least 50x fewer); the fraction of grid cells whose verdict disagrees with
+  the traced regions (``BoundaryList.stable_mask``; target at most 0.2 %);
+  and ``--check K`` traced points verified against the time-domain
+  monodromy (``floquet_ref``, DOP853 at rtol 1e-10): the verdicts
+  ``POINT_ACCURACY`` either side along the curve's normal must differ
+  (target: every checked point).
+* **Mathieu** (q 0.5-5, a -2..10): every transition curve in the window,
+  vertices within 1e-8 of ``scipy.special.mathieu_a/b``, chords within 1e-3,
+  under 1 s.
+* **Two-DOF** (``hill.models.TwoDofFactory``, omega 0.8-4.8, eps 0-0.6):
+  every crossing of an 81 x 13 reference grid traced.
 
 Run::
 
-    .venv/bin/python benchmarks/bench_chart.py            # 400 x 100 grid (~11 min on 2 cores)
-    .venv/bin/python benchmarks/bench_chart.py --quick    # 100 x 25 grid (~3-4 min)
-    .venv/bin/python benchmarks/bench_chart.py --trace-only
-    .venv/bin/python benchmarks/bench_chart.py --quick --grid-file grid.npz   # reuse a saved grid
-    .venv/bin/python benchmarks/bench_chart.py --algorithm continuation       # the older tracer
+    .venv/bin/python benchmarks/bench_chart.py                 # 400 x 100 grid (~3-4 min on 2 cores)
+    .venv/bin/python benchmarks/bench_chart.py --quick         # 100 x 25 grid
+    .venv/bin/python benchmarks/bench_chart.py --grid-file fig4d_grid.npz   # make the grid once, reuse it
+    .venv/bin/python benchmarks/bench_chart.py --trace-only    # no grid
 
-Traced points are asked to be accurate to ``POINT_ACCURACY`` (1e-6) in the
-parameter they were solved along, and ``--check K`` verifies K of them: the
-indicator is evaluated again at tol = 1e-10 at +-1e-6 either side, and must
-change sign (or the point counts as inconclusive where the reference's own
-error estimate cannot settle a sign there).  Reported CPU seconds are the evaluations' own process time,
-summed over workers: on a loaded machine the wall time is inflated, and
-``cpu / workers`` is what an idle machine would need.
-
-Not a test: timings depend on the machine and its load.
+The grid is the baseline: the same factory and tolerance, every cell a full
+analysis, on all cores.  Not a test: timings depend on the machine and its
+load; read the ratios.
 """
 
 from __future__ import annotations
@@ -33,10 +39,15 @@ import sys
 import time
 
 import numpy as np
+import scipy.special as sp
 
-from hill.chart import stability_chart
-from hill.models import driveline_factory
-from hill.trace import ROW_COLUMNS, ROW_SCAN_ROWS, ROW_SUBROWS, trace_boundaries
+import floquet_ref
+import hill
+from hill.chart import StabilityChart, stability_chart
+from hill.models import MathieuFactory, TwoDofFactory, driveline_factory
+from hill.result import STABILITY_TOL
+from hill.sweep import SerialExecutor
+from hill.trace.results import _crossing_count, _extend_ends
 
 #: Fig. 4(d) domain and damping.
 F0_RANGE = (0.05, 4.0)
@@ -47,149 +58,183 @@ C_D = 0.004
 FULL_GRID = (400, 100)
 QUICK_GRID = (100, 25)
 
-#: Coarse scan of the continuation tracer.
-TRACE_SCAN = (40, 6)
-
-#: Row tracer settings: (scan rows, rows between two scan rows) and regular
-#: columns per scan row (the tracer's defaults), and the evaluation
-#: tolerance of the tracing.
-TRACE_ROWS = (ROW_SCAN_ROWS, ROW_SUBROWS)
-TRACE_COLUMNS = ROW_COLUMNS
-TRACE_TOL = 1e-6
-
-#: Accuracy asked of, and checked on, traced points, in the units of the
-#: corrected parameter (f0 for row roots, degrees for column roots): the
-#: issue's 1e-6.
+#: Distance (in the (f0, deg) plane) to the true boundary asked of traced
+#: points, and the step either side of a checked point: the issue's 1e-6.
 POINT_ACCURACY = 1e-6
+
+MATHIEU = ((0.5, 5.0), (-2.0, 10.0))
+MATHIEU_CURVES = [("a", 0), ("b", 1), ("a", 1), ("b", 2), ("a", 2), ("b", 3), ("a", 3)]
+TWO_DOF = ((0.8, 4.8), (0.0, 0.6))
+
+
+def _met(ok: bool) -> str:
+    return "met" if ok else "NOT met"
+
+
+def fig4d(args) -> dict:
+    factory = driveline_factory(c_d=C_D)
+    print(f"cores: {os.cpu_count()}; Fig. 4(d): f0 {F0_RANGE}, offset {OFFSET_RANGE} deg, c_d = {C_D}")
+    t = time.perf_counter()
+    traced = hill.trace_boundaries(factory, F0_RANGE, OFFSET_RANGE)
+    wall = time.perf_counter() - t
+    info, tm = traced.info, traced.timings
+    print(f"traced (default call): {len(traced)} curves, {wall:.1f} s wall (scan {tm['scan']:.1f} s, "
+          f"tracing {tm['trace']:.1f} s, labels {wall - tm['scan'] - tm['trace']:.1f} s); {info['analyses']} "
+          f"full analyses ({info['scan_analyses']} in the scan), {info['factorisations']} banded "
+          f"factorisations, {info['systems']} factory calls")
+    for b in traced:
+        cert = b.errors[b.certified]
+        print(f"  {len(b.points):4d} points  {b.crossing:>7}  ends {'/'.join(b.ends):12s} "
+              f"f0 {b.x.min():.3f}..{b.x.max():.3f}  offset {b.y.min():.2f}..{b.y.max():.2f}  "
+              f"certified {b.certified.sum()}/{len(b.points)} (bound {np.nanmax(cert) if cert.size else np.nan:.1e})"
+              f"  {b.label}")
+    print(f"target under 5 s: {_met(wall < 5)}")
+    result = {"traced_seconds": wall, "analyses": info["analyses"], "curves": len(traced)}
+    if args.check:
+        failed, inconclusive, n = _check_points(factory, traced, args.check)
+        print(f"accuracy: {n} traced points checked by the monodromy (DOP853, rtol 1e-10) "
+              f"+-{POINT_ACCURACY:.0e} along their normal: {failed} not bracketed, {inconclusive} "
+              f"inconclusive (the reference's error does not settle a verdict); target every point: "
+              f"{_met(failed == 0 and inconclusive == 0)}")
+        result.update(check_failed=failed, check_inconclusive=inconclusive)
+    if args.trace_only:
+        return result
+    nx, ny = QUICK_GRID if args.quick else FULL_GRID
+    xs, ys = np.linspace(*F0_RANGE, nx), np.linspace(*OFFSET_RANGE, ny)
+    if args.grid_file and os.path.exists(args.grid_file):
+        chart = StabilityChart.load(args.grid_file)
+        if chart.shape != (ny, nx):
+            raise SystemExit(f"bench_chart: {args.grid_file} holds a {chart.shape} grid, not {(ny, nx)}")
+        print(f"grid loaded from {args.grid_file} (made by this script in {chart.timings['wall']:.1f} s)")
+    else:
+        chart = stability_chart(factory, ("f0", xs), ("offset_deg", ys), progress=False)
+        if args.grid_file:
+            chart.save(args.grid_file)
+    t_grid = chart.timings["wall"]
+    disagree = float((traced.stable_mask(xs, ys) != chart.stable).mean())
+    ratio = chart.evaluations / info["analyses"]
+    print(f"grid: {nx} x {ny} = {chart.evaluations} analyses, {t_grid:.1f} s wall on "
+          f"{chart.timings['workers']} workers, {int(chart.failed.sum())} failed points")
+    print(f"grid / traced: {t_grid / wall:.1f}x wall, {ratio:.1f}x analyses (target 50x: {_met(ratio >= 50)})")
+    print(f"cells whose verdict disagrees: {disagree:.2%} (target 0.2 %: {_met(disagree <= 0.002)})")
+    result.update(grid_seconds=t_grid, grid_analyses=chart.evaluations, disagreement=disagree)
+    if args.out:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        ax = chart.plot(boundaries=traced)
+        ax.figure.savefig(args.out + ".png", dpi=120, bbox_inches="tight")
+        plt.close(ax.figure)
+    return result
+
+
+def _check_points(factory, traced, k):
+    """Monodromy verdicts POINT_ACCURACY either side of ``k`` traced points, along the normal.
+
+    The normal is that of the polyline at the point (its neighbours' chord,
+    turned); a point is inconclusive where the reference's own error
+    estimate does not settle either verdict.  Returns ``(not bracketed,
+    inconclusive, checked)``.
+    """
+    pts = [(b, i) for b in traced for i in range(1, len(b.points) - 1)]
+    rng = np.random.default_rng(0)
+    pick = [pts[i] for i in rng.choice(len(pts), size=min(k, len(pts)), replace=False)]
+    failed = inconclusive = 0
+    for b, i in pick:
+        chord = b.points[i + 1] - b.points[i - 1]
+        normal = np.array([-chord[1], chord[0]]) / np.linalg.norm(chord)
+        verdicts, sure = [], True
+        for sign in (-1, 1):
+            x, y = b.points[i] + sign * POINT_ACCURACY * normal
+            r = floquet_ref.analyze(factory(x, y), tol=1e-10)
+            margin = r.growth_rate - STABILITY_TOL * r.omega
+            sure = sure and abs(margin) > r.error_estimate
+            verdicts.append(margin <= 0)
+        if not sure:
+            inconclusive += 1
+        elif verdicts[0] == verdicts[1]:
+            failed += 1
+    return failed, inconclusive, len(pick)
+
+
+def mathieu() -> dict:
+    t = time.perf_counter()
+    bl = hill.trace_boundaries(MathieuFactory(), *MATHIEU)
+    wall = time.perf_counter() - t
+    found: dict = {}
+    worst_vertex = worst_chord = 0.0
+    for b in bl:
+        exact = {c: (sp.mathieu_a if c[0] == "a" else sp.mathieu_b) for c in MATHIEU_CURVES}
+        errs = {c: float(np.max(np.abs(exact[c](c[1], b.x) - b.y))) for c in MATHIEU_CURVES}
+        c = min(errs, key=errs.get)
+        found[c] = found.get(c, 0) + 1
+        s = np.linspace(0, 1, 9)[1:-1]
+        P = b.points
+        mids = (P[1:, None, :] * s[None, :, None] + P[:-1, None, :] * (1 - s[None, :, None])).reshape(-1, 2)
+        worst_vertex = max(worst_vertex, errs[c])
+        worst_chord = max(worst_chord, float(np.max(np.abs(exact[c](c[1], mids[:, 0]) - mids[:, 1]))))
+    missing = [c for c in MATHIEU_CURVES if c not in found]
+    print(f"Mathieu: {len(bl)} curves for {len(MATHIEU_CURVES)} exact ones (missing {missing or 'none'}, "
+          f"repeated {[c for c, n in found.items() if n > 1] or 'none'}), {wall:.2f} s wall "
+          f"(scan {bl.timings['scan']:.2f} s), {bl.info['analyses']} analyses")
+    print(f"  vertices within {worst_vertex:.1e} of scipy (target 1e-8: {_met(worst_vertex < 1e-8)}), "
+          f"chords within {worst_chord:.1e} (target 1e-3: {_met(worst_chord < 1e-3)}), "
+          f"every curve: {_met(not missing)}, time target 1 s: {_met(wall < 1)}")
+    return {"mathieu_seconds": wall, "mathieu_missing": len(missing), "mathieu_vertex": worst_vertex,
+            "mathieu_chord": worst_chord}
+
+
+def two_dof() -> dict:
+    fac = TwoDofFactory()
+    (x0, x1), (y0, y1) = TWO_DOF
+    t = time.perf_counter()
+    bl = hill.trace_boundaries(fac, *TWO_DOF)
+    wall = time.perf_counter() - t
+    xs, ys = np.linspace(x0, x1, 81), np.linspace(y0, y1, 13)
+    grid = stability_chart(fac, ("omega", xs), ("eps", ys), executor=SerialExecutor(), progress=False)
+    # curves that end on the domain edge are extended past it, as the classifier does,
+    # so that grid edges lying on the domain edge count their crossing
+    lines = [_extend_ends(np.column_stack([(b.x - x0) / (x1 - x0), (b.y - y0) / (y1 - y0)])) for b in bl]
+    total = missed = 0
+    for iy in range(ys.size):
+        for ix in range(xs.size):
+            for jy, jx in ((iy, ix + 1), (iy + 1, ix)):
+                if jy >= ys.size or jx >= xs.size or grid.stable[iy, ix] == grid.stable[jy, jx]:
+                    continue
+                total += 1
+                a = np.array([[(xs[ix] - x0) / (x1 - x0), (ys[iy] - y0) / (y1 - y0)]])
+                b = np.array([[(xs[jx] - x0) / (x1 - x0), (ys[jy] - y0) / (y1 - y0)]])
+                missed += int(_crossing_count(a, b, lines)[0] % 2 == 0)
+    kinds = sorted({b.crossing for b in bl})
+    print(f"2-DOF: {len(bl)} curves ({', '.join(kinds)}), {wall:.2f} s wall; {missed} of {total} grid crossings "
+          f"not traced (target 0: {_met(missed == 0)})")
+    return {"two_dof_seconds": wall, "two_dof_missed": missed, "two_dof_crossings": total}
 
 
 def main(argv=None) -> int:
     """Run the benchmark; returns a process exit code."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help=f"{QUICK_GRID[0]} x {QUICK_GRID[1]} grid")
-    ap.add_argument("--trace-only", action="store_true", help="skip the grid")
-    ap.add_argument("--cache", default=None, help="cache directory for the grid (resumable)")
-    ap.add_argument("--out", default=None, help="write results (JSON, chart .npz, PNG) with this prefix")
+    ap.add_argument("--trace-only", action="store_true", help="skip the Fig. 4(d) grid")
     ap.add_argument("--grid-file", default=None,
                     help="load the grid from this .npz if it exists (else compute and save it there)")
-    ap.add_argument("--algorithm", default="rows", choices=("rows", "continuation"))
-    ap.add_argument("--rows", type=int, nargs=2, default=TRACE_ROWS, metavar=("SCAN", "SUB"))
-    ap.add_argument("--columns", type=int, default=TRACE_COLUMNS)
-    ap.add_argument("--tol", type=float, default=TRACE_TOL, help="evaluation tolerance of the tracing")
-    ap.add_argument("--xtol", type=float, nargs=2, default=None, metavar=("X", "Y"),
-                    help="root tolerance of the tracing, fractions of the x and y ranges "
-                         "(default: POINT_ACCURACY in each parameter's units)")
-    ap.add_argument("--check", type=int, default=20, help="traced roots re-bracketed at tol=1e-8")
+    ap.add_argument("--check", type=int, default=20, help="traced points checked by the monodromy")
+    ap.add_argument("--skip", nargs="*", default=(), choices=("fig4d", "mathieu", "two_dof"))
+    ap.add_argument("--out", default=None, help="write results (JSON, PNG) with this prefix")
     args = ap.parse_args(argv)
-
-    factory = driveline_factory(c_d=C_D)
-    nx, ny = QUICK_GRID if args.quick else FULL_GRID
-    xs = np.linspace(*F0_RANGE, nx)
-    ys = np.linspace(*OFFSET_RANGE, ny)
-    print(f"cores: {os.cpu_count()}; Fig. 4(d): f0 {F0_RANGE}, offset {OFFSET_RANGE} deg, c_d = {C_D}")
-
-    xtol = tuple(args.xtol) if args.xtol else (POINT_ACCURACY / (F0_RANGE[1] - F0_RANGE[0]),
-                                               POINT_ACCURACY / (OFFSET_RANGE[1] - OFFSET_RANGE[0]))
-    t = time.perf_counter()
-    if args.algorithm == "rows":
-        traced = trace_boundaries(factory, F0_RANGE, OFFSET_RANGE, algorithm="rows", rows=tuple(args.rows),
-                                  columns=args.columns, tol=args.tol, xtol=xtol)
-    else:
-        traced = trace_boundaries(factory, F0_RANGE, OFFSET_RANGE, scan=TRACE_SCAN, tol=args.tol)
-    t_trace = time.perf_counter() - t
-    cpu = traced.timings.get("evaluation_cpu")
-    print(f"traced ({args.algorithm}, tol {args.tol:g}): {len(traced)} boundaries, {traced.evaluations} "
-          f"evaluations (scan {traced.scan.evaluations}), {t_trace:.1f} s wall "
-          f"(scan {traced.timings['scan']:.1f} s, rest {traced.timings['trace']:.1f} s)"
-          + (f", {cpu:.1f} s evaluation CPU = {cpu / traced.timings['workers']:.1f} s per worker "
-             f"(idle-machine estimate)" if cpu else ""))
-    phases = traced.timings.get("phases")
-    if phases:
-        print("phases ended at: " + ", ".join(f"{k} {v:.1f} s" for k, v in phases.items())
-              + f"; labels and assembly {t_trace - max(phases.values()):.1f} s")
-    print(f"settings: {traced.settings}")
-    for b in traced:
-        print(f"  {len(b.points):4d} points  {b.crossing:>7}  ends {b.ends}  "
-              f"f0 {b.x.min():.3f}..{b.x.max():.3f}  offset {b.y.min():.2f}..{b.y.max():.2f}  {b.label}")
-    result = {"traced_seconds": t_trace, "traced_evaluations": traced.evaluations,
-              "traced_cpu": cpu, "boundaries": len(traced), "grid": [nx, ny]}
-    if args.check:
-        worst = _check_points(factory, traced, args.check)
-        print(f"accuracy: {worst[3]} traced points re-bracketed at tol=1e-10, +-{worst[2]:.0e} along their "
-              f"corrected parameter: {worst[0]} not bracketed, {worst[1]} inconclusive (the reference's "
-              f"error estimate does not settle a sign)")
-        result["check_failed"], result["check_inconclusive"] = worst[0], worst[1]
-
-    if not args.trace_only:
-        t = time.perf_counter()
-        from hill.chart import StabilityChart
-
-        if args.grid_file and os.path.exists(args.grid_file):
-            chart = StabilityChart.load(args.grid_file)
-            assert chart.shape == (ny, nx), "grid file has another shape"
-            print(f"grid loaded from {args.grid_file} (computed in {chart.timings['wall']:.1f} s)")
-        else:
-            chart = stability_chart(factory, ("f0", xs), ("offset_deg", ys), cache=args.cache)
-            if args.grid_file:
-                chart.save(args.grid_file)
-        t_grid = chart.timings["wall"]
-        mask = traced.stable_mask(xs, ys)
-        disagree = float((mask != chart.stable).mean())
-        print(f"grid: {nx} x {ny} = {chart.evaluations} evaluations, {t_grid:.1f} s wall, "
-              f"{chart.timings['evaluation']:.1f} s of evaluation on {chart.timings['workers']} workers "
-              f"({chart.timings['evaluation'] / max(t_grid, 1e-9):.2f} cores busy), "
-              f"{int(chart.failed.sum())} failed points")
-        print(f"evaluations grid / traced: {chart.evaluations / traced.evaluations:.1f}x")
-        print(f"cells whose verdict disagrees: {disagree:.2%}")
-        result.update(grid_seconds=t_grid, grid_evaluations=chart.evaluations,
-                      grid_busy_cores=chart.timings["evaluation"] / max(t_grid, 1e-9),
-                      disagreement=disagree, failed=int(chart.failed.sum()))
-        if args.out:
-            chart.save(args.out + "_grid.npz")
-            import matplotlib
-
-            matplotlib.use("Agg")
-            import matplotlib.pyplot as plt
-
-            ax = chart.plot(boundaries=traced)
-            ax.figure.savefig(args.out + ".png", dpi=120, bbox_inches="tight")
-            plt.close(ax.figure)
+    result = {}
+    if "mathieu" not in args.skip:
+        result.update(mathieu())
+    if "two_dof" not in args.skip:
+        result.update(two_dof())
+    if "fig4d" not in args.skip:
+        result.update(fig4d(args))
     if args.out:
         with open(args.out + ".json", "w") as fh:
             json.dump(result, fh, indent=2)
     return 0
-
-
-def _check_points(factory, traced, k):
-    """Re-bracket ``k`` traced points at tol = 1e-10, +-POINT_ACCURACY along their corrected axis.
-
-    Returns ``(not bracketed, inconclusive, d, points checked)``: a point is inconclusive when
-    the reference's own error estimate does not settle the sign on one side
-    (a boundary so flat that its root is not determined to ``d`` by any
-    evaluation at that tolerance).
-    """
-    from hill.result import STABILITY_TOL
-    from hill.sweep import evaluate_point
-
-    pts = [(b, i) for b in traced for i in range(len(b.points))]
-    rng = np.random.default_rng(0)
-    pick = [pts[i] for i in rng.choice(len(pts), size=min(k, len(pts)), replace=False)]
-    d = POINT_ACCURACY
-    failed = inconclusive = 0
-    for b, i in pick:
-        x, y = b.points[i]
-        axis = int(b.corrected[i])
-        g, sure = [], True
-        for sgn in (-1, 1):
-            xx, yy = (x + sgn * d, y) if axis == 0 else (x, y + sgn * d)
-            rec, _, res = evaluate_point(factory, xx, yy, "hill", 1e-10, {})
-            g.append(rec[0] - STABILITY_TOL * res.omega)
-            sure = sure and abs(g[-1]) > rec[4]
-        if not sure:
-            inconclusive += 1
-        elif (g[0] > 0) == (g[1] > 0):
-            failed += 1
-    return failed, inconclusive, d, len(pick)
 
 
 if __name__ == "__main__":

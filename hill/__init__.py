@@ -14,7 +14,7 @@ from . import examples, koopman, resonance
 from .forced import ForcedResponse, ResonanceWarning, driveline_forced_response, forced_response
 from .chart import StabilityChart, stability_chart
 from .models import driveline_factory
-from .trace import Boundary, trace_boundaries
+from .trace import Boundary, BoundaryList, TraceSettings, trace_boundaries
 
 __all__ = [
     "PeriodicSystem",
@@ -39,5 +39,7 @@ __all__ = [
     "driveline_factory",
     "trace_boundaries",
     "Boundary",
+    "BoundaryList",
+    "TraceSettings",
 ]
 __version__ = "0.1.0"

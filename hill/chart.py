@@ -324,7 +324,7 @@ def stability_chart(
     method: str = "hill",
     executor=None,
     cache=None,
-    progress: bool = True,
+    progress: bool = False,
     tol: float = 1e-8,
     *,
     options: Mapping[str, Any] | None = None,
@@ -354,7 +354,7 @@ def stability_chart(
         chunks and gives the same chart.
     progress : bool
         A one-line progress report on stderr for sweeps longer than about
-        two seconds.
+        two seconds (off by default: library calls print nothing).
     tol : float
         Requested accuracy of the exponents; points that miss it are failed.
     options : mapping, optional

@@ -35,7 +35,7 @@ import numpy as np
 
 from .cli_params import PARAMETERS, CliError, Range, driveline_setup, option, parse_value
 from .result import ConvergenceWarning
-from .trace import DEFAULT_ROW_XTOL, DEFAULT_SCAN, DEFAULT_XTOL, ROW_COLUMNS, ROW_SCAN_ROWS, ROW_SUBROWS
+from .trace import TraceSettings
 
 __all__ = ["main", "build_parser", "CliError"]
 
@@ -107,19 +107,19 @@ is the horizontal axis.  A range starting with '-' needs '=': --offset-deg=-5:5:
 Writes OUT.png (the chart), OUT.npz (hill.chart.StabilityChart.load) and OUT.csv.""",
     "trace": """\
 examples:
-  # the boundaries of Fig. 4(d) by the row tracer (about 15 s on two cores)
-  hill trace --f0 0.05:4 --offset-deg 0:10 --c-d 0.004 --algorithm rows --out fig4d-trace
+  # the boundaries of Fig. 4(d), seeded by the default 25 x 9 scan
+  hill trace --f0 0.05:4 --offset-deg 0:10 --c-d 0.004 --out fig4d-trace
 
-  # the same by continuation, seeded by a 40 x 6 scan
-  hill trace --f0 0.05:4:40 --offset-deg 0:10:6 --c-d 0.004 --out fig4d-trace
+  # one zone, with a finer scan
+  hill trace --f0 0.5:0.63:9 --offset-deg 0:10:5 --c-d 0.004 --out tongue
 
   # Mathieu's transition curves from a system file
   hill trace --system mathieu.json --x "K.1.cos[0][0]=0:-10:9" --y "K.0[0][0]=-1:6:8"
 
-With continuation (the default) the COUNT of each range is the coarse scan
-resolution along that axis; the row tracer ignores it and takes --rows and
---columns.  Writes OUT.png, OUT.csv (boundary, point, x, y) and OUT.json
-(polylines).""",
+The COUNT of each range is the coarse scan resolution along that axis
+(default 25 x 9); each curve is then followed along the critical Floquet
+exponent and certified by full analyses (docs/charts.md).  Writes OUT.png,
+OUT.csv (boundary, point, x, y) and OUT.json (polylines).""",
     "table": """\
 examples:
   # Eq. 28 candidates between f0 = 0.05 and 4, verified at 6 deg, c_d = 0.004
@@ -247,24 +247,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(run=_run_chart)
 
     p = add("trace", "traced stability boundaries over two parameters",
-            "Transition curves between stable and unstable parameters, traced by continuation "
-            "from a coarse scan or by the row tracer; writes PNG, CSV and JSON polylines.")
+            "Transition curves between stable and unstable parameters, followed along the critical "
+            "Floquet exponent from a coarse scan and certified; writes PNG, CSV and JSON polylines.")
     _add_driveline_options(p, ranges=True)
     _add_system_options(p, axes=True)
     _add_method_options(p)
     _add_run_options(p)
     p.add_argument("--out", default="trace", metavar="PREFIX", help="output file prefix (default 'trace')")
     p.add_argument("--xtol", type=float, default=None,
-                   help="corrector tolerance, fraction of the axis range "
-                        f"(default {DEFAULT_XTOL:g} for continuation, {DEFAULT_ROW_XTOL:g} for rows)")
-    p.add_argument("--algorithm", choices=("continuation", "rows"), default="continuation",
-                   help="continuation (any curve shape) or rows (curves that are graphs over y, "
-                        "like the driveline's tongues; much faster there)")
-    p.add_argument("--rows", type=int, nargs=2, default=None, metavar=("SCAN", "BETWEEN"),
-                   help="row tracer: scan rows, and rows between two scan rows "
-                        f"(default {ROW_SCAN_ROWS} {ROW_SUBROWS})")
-    p.add_argument("--columns", type=int, default=None, metavar="N",
-                   help=f"row tracer: regular samples per scan row (default {ROW_COLUMNS})")
+                   help=f"corrector tolerance, fraction of the axis ranges (default {TraceSettings.xtol:g})")
+    p.add_argument("--chord", type=float, default=None,
+                   help=f"largest chord deviation of the polylines, fraction of the axis ranges "
+                        f"(default {TraceSettings.chord:g})")
+    p.add_argument("--no-hints", action="store_true",
+                   help="seed from the scan only, not from the model's predicted resonances")
     _add_max_points(p)
     p.add_argument("--format", choices=("text", "json"), default="text")
     p.set_defaults(run=_run_trace)
@@ -773,33 +769,29 @@ def _run_trace(args, out) -> int:
         factory, (xn, xr), (yn, yr) = _system_axes(args)
     else:
         factory, (xn, xr), (yn, yr), _ = _driveline_axes(args, "trace")
-    scan = (xr.count or DEFAULT_SCAN[0], yr.count or DEFAULT_SCAN[1])
+    scan = (xr.count or TraceSettings.scan[0], yr.count or TraceSettings.scan[1])
     _check_work(scan[0] * scan[1], args)
     x_range = (min(xr.start, xr.stop), max(xr.start, xr.stop))
     y_range = (min(yr.start, yr.stop), max(yr.start, yr.stop))
-    rows_kw = {}
-    if args.algorithm == "rows" and (xr.count is not None or yr.count is not None):
-        raise CliError("with --algorithm rows the ranges take no COUNT (START:STOP): the row tracer "
-                       "samples by --rows and --columns, not by a scan grid")
-    if args.algorithm == "rows":
-        rows_kw = {"algorithm": "rows", "rows": tuple(args.rows or (ROW_SCAN_ROWS, ROW_SUBROWS)),
-                   "columns": ROW_COLUMNS if args.columns is None else args.columns}
-        if rows_kw["rows"][0] < 2 or rows_kw["rows"][1] < 0 or rows_kw["columns"] < 2:
-            raise CliError(f"--rows needs SCAN >= 2 and BETWEEN >= 0, --columns >= 2; got "
-                            f"{rows_kw['rows']} and {rows_kw['columns']}")
-    elif args.rows is not None or args.columns is not None:
-        raise CliError("--rows and --columns belong to --algorithm rows")
-    default_xtol = DEFAULT_ROW_XTOL if args.algorithm == "rows" else DEFAULT_XTOL
+    tune = {"scan": scan, "hints": not args.no_hints}
+    if args.xtol is not None:
+        tune["xtol"] = args.xtol
+    if args.chord is not None:
+        tune["chord"] = args.chord
+    try:
+        settings = TraceSettings(**tune)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
     with _executor(args.jobs) as ex:
-        traced = trace_boundaries(factory, x_range, y_range, names=(xn, yn), scan=scan,
+        traced = trace_boundaries(factory, x_range, y_range, names=(xn, yn), settings=settings,
                                   method=args.method, tol=args.tol,
                                   options=_analyzer_options(args, args.method),
-                                  xtol=args.xtol or default_xtol, executor=ex, progress=not args.quiet,
-                                  **rows_kw)
+                                  executor=ex, progress=not args.quiet)
     files = {"png": f"{args.out}.png", "csv": f"{args.out}.csv", "json": f"{args.out}.json"}
     _makedirs(args.out)
     lines = [{"index": k, "label": b.label, "crossing": b.crossing, "theta": b.theta, "closed": b.closed,
-              "ends": list(b.ends), "points": b.points} for k, b in enumerate(traced)]
+              "ends": list(b.ends), "points": b.points, "certified": b.certified, "errors": b.errors}
+             for k, b in enumerate(traced)]
     with open(files["csv"], "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(["boundary", "point", xn, yn, "crossing", "label"])
@@ -807,11 +799,8 @@ def _run_trace(args, out) -> int:
             for i, (x, y) in enumerate(b.points):
                 w.writerow([k, i, repr(float(x)), repr(float(y)), b.crossing, b.label])
     summary = {"x_name": xn, "y_name": yn, "x_range": x_range, "y_range": y_range,
-               "algorithm": args.algorithm, "settings": traced.settings,
-               "evaluations": traced.evaluations, "timings": traced.timings, "boundaries": lines,
-               "files": files}
-    if args.algorithm == "continuation":
-        summary["scan"] = scan
+               "settings": traced.settings, "evaluations": traced.evaluations, "info": traced.info,
+               "timings": traced.timings, "boundaries": lines, "files": files, "scan": scan}
     with open(files["json"], "w") as fh:
         _dump_json(summary, fh)
     _plot(lambda ax: traced.scan.plot(ax=ax, boundaries=traced,
@@ -820,8 +809,7 @@ def _run_trace(args, out) -> int:
     if args.format == "json":
         _dump_json(summary, out)
     else:
-        how = (f"scan {scan[0]} x {scan[1]}" if args.algorithm == "continuation" else
-               f"rows: {rows_kw['rows'][0]} scan, {rows_kw['rows'][1]} between, {rows_kw['columns']} columns")
+        how = f"scan {scan[0]} x {scan[1]}"
         print(f"traced {len(traced)} boundaries over {xn} x {yn}: {traced.evaluations} evaluations "
               f"({how}), {traced.timings['wall']:.1f} s", file=out)
         for k, b in enumerate(traced):

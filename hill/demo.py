@@ -31,7 +31,6 @@ import numpy as np
 
 from .models import Driveline
 from .solver import analyze
-from .trace import ROW_COLUMNS, ROW_SCAN_ROWS, ROW_SUBROWS
 
 #: Shaft speeds shown: a subcritical point, the first torsion-bending zone
 #: (f_phi + f1)/2, the bending-bending zone near f1, a point between zones,
@@ -42,19 +41,9 @@ SPEEDS = (0.3, 0.5625, 1.0, 1.5, 2.0625)
 FIG4D_F0 = (0.05, 4.0)
 FIG4D_OFFSET = (0.0, 10.0)
 
-#: Accuracy of the traced points, in f0 and in degrees.
-POINT_ACCURACY = 1e-6
-
 #: Grid of the demo's Fig. 4(d) chart: speeds x misalignments (about half
 #: a minute on two cores).
 CHART_GRID = (80, 11)
-
-#: Row tracer settings for the demo: scan rows and rows between them, and
-#: speed samples per scan row: the tracer's defaults, as benchmarked in
-#: docs/charts.md (about 30 s on two cores; 0.20% of a 400 x 100 grid's
-#: cells disagree).
-TRACE_ROWS = (ROW_SCAN_ROWS, ROW_SUBROWS)
-TRACE_COLUMNS = ROW_COLUMNS
 
 
 def run(driveline: Driveline, speeds=SPEEDS, out=sys.stdout) -> list[dict]:
@@ -116,9 +105,9 @@ def fig4d(out: Path, grid=CHART_GRID, progress: bool = True, trace=True):
         Speeds and misalignment values.
     progress : bool
         Progress line on stderr.
-    trace : bool or (tuple, int)
-        Trace the boundaries (``True``: :data:`TRACE_ROWS`,
-        :data:`TRACE_COLUMNS`; or give ``(rows, columns)``); False for none.
+    trace : bool or hill.TraceSettings
+        Trace the boundaries (``True``: the default call of
+        :func:`hill.trace_boundaries`; or give its settings); False for none.
 
     Returns
     -------
@@ -149,11 +138,8 @@ def fig4d(out: Path, grid=CHART_GRID, progress: bool = True, trace=True):
     if trace:
         from .trace import trace_boundaries
 
-        rows, columns = (TRACE_ROWS, TRACE_COLUMNS) if trace is True else trace
-        # xtol is a fraction of each axis range
-        xtol = tuple(POINT_ACCURACY / (hi - lo) for lo, hi in (FIG4D_F0, FIG4D_OFFSET))
-        boundaries = trace_boundaries(factory, FIG4D_F0, FIG4D_OFFSET, algorithm="rows", rows=rows,
-                                      columns=columns, tol=1e-6, xtol=xtol, progress=progress)
+        settings = None if trace is True else trace
+        boundaries = trace_boundaries(factory, FIG4D_F0, FIG4D_OFFSET, settings=settings, progress=progress)
     out.mkdir(parents=True, exist_ok=True)
     chart.save(out / "fig4d.npz")
     with open(out / "fig4d_boundaries.csv", "w") as fh:

@@ -283,7 +283,7 @@ def _figure3(model, folder, resolution):
 
 
 def make_figures(folder, resolution=DEFAULT_RESOLUTION, panels=None, model=None, executor=None,
-                 cache=None, progress: bool = True, tol: float = 1e-8) -> dict[str, PanelResult]:
+                 cache=None, progress: bool = False, tol: float = 1e-8) -> dict[str, PanelResult]:
     """Compute the paper's Figures 3-9 and write them as PNGs with a summary.
 
     Parameters
@@ -303,6 +303,7 @@ def make_figures(folder, resolution=DEFAULT_RESOLUTION, panels=None, model=None,
     cache : str or os.PathLike, optional
         Directory of resumable chart caches, one sub-folder per chart.
     progress : bool
+        Progress lines on stderr (off by default: library calls print nothing).
     tol : float
         Floquet tolerance.
 

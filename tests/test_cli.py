@@ -203,40 +203,22 @@ def test_trace_system_file_follows_mathieu_curves(tmp_path, mathieu_file, capsys
     q, a = -pts[:, 0] / 2, pts[:, 1]
     curves = np.array([scipy.special.mathieu_a(m, q) for m in (0, 1, 2)]
                       + [scipy.special.mathieu_b(m, q) for m in (1, 2)])
+    # vertices are solved to xtol = 1e-6 of each range (2.5e-6 in the cos
+    # coefficient, 2.3e-6 in a), a-error at most ~1e-5 with slopes da/dq of a few
     assert np.abs(curves - a).min(axis=0).max() < 1e-4
+    assert all(any(b["certified"]) for b in rec["boundaries"])
     lines = (tmp_path / "t.csv").read_text().splitlines()
     assert len(lines) == 1 + len(pts)
     assert (tmp_path / "t.png").stat().st_size > 0
 
 
-def test_trace_rows_algorithm_follows_mathieu_curves(tmp_path, mathieu_file, capsys):
-    # The row tracer wants curves that are graphs over y: a on x, q on y.
-    # Its default xtol is 1e-7 of each range: 6.5e-7 in a for row roots; a
-    # column root errs by 2.5e-7 in the cos coefficient (-2q), 1.25e-7 in q,
-    # i.e. at most ~4e-7 in a (slope da/dq up to ~3 here).  With tol 1e-8 the
-    # evaluation error adds far less, so 1e-6 bounds every point's a-error.
-    prefix = tmp_path / "r"
-    status, out, err = run(["trace", "--system", str(mathieu_file), "--x", "K.0[0][0]=0.5:7",
-                            "--y", "K.1.cos[0][0]=-0.5:-3", "--algorithm", "rows", "--rows", "4", "1",
-                            "--columns", "16", "--jobs", "1", "--quiet", "--out", str(prefix),
-                            "--format", "json"], capsys)
-    assert status == 0, err
-    rec = strict_json(out)
-    assert rec["boundaries"] and rec["timings"]["phases"]
-    pts = np.array([p for b in rec["boundaries"] for p in b["points"]])
-    a, q = pts[:, 0], -pts[:, 1] / 2
-    curves = np.array([scipy.special.mathieu_a(m, q) for m in (0, 1, 2)]
-                      + [scipy.special.mathieu_b(m, q) for m in (1, 2, 3)])
-    assert np.abs(curves - a).min(axis=0).max() < 1e-6
-
-
-@pytest.mark.parametrize("extra, message", [(["--algorithm", "rows", "--rows", "1", "2"], "--rows needs"),
-                                            (["--rows", "4", "1"], "belong to --algorithm rows")])
-def test_trace_rows_options_are_checked(mathieu_file, capsys, extra, message):
-    counts = ":3" if "--algorithm" not in extra else ""  # the row tracer takes no scan counts
-    status, out, err = run(["trace", "--system", str(mathieu_file), "--x", f"K.0[0][0]=0.5:7{counts}",
-                            "--y", f"K.1.cos[0][0]=-0.5:-3{counts}", "--jobs", "1", "--quiet"] + extra, capsys)
-    assert status == 1 and message in err and len(err.strip().splitlines()) == 1
+@pytest.mark.parametrize("extra, message", [(["--xtol", "0"], "--xtol must be positive"),
+                                            (["--chord", "-1"], "chord must be a positive number"),
+                                            (["--algorithm", "rows"], "unknown option")])
+def test_trace_options_are_checked(mathieu_file, capsys, extra, message):
+    status, out, err = run(["trace", "--system", str(mathieu_file), "--x", "K.0[0][0]=0.5:7:3",
+                            "--y", "K.1.cos[0][0]=-0.5:-3:3", "--jobs", "1", "--quiet"] + extra, capsys)
+    assert status != 0 and message in err and len(err.strip().splitlines()) <= 2
 
 
 # ------------------------------------------------------------------- table

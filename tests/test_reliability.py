@@ -86,7 +86,7 @@ def test_system_file_duplicate_and_huge_harmonics(tmp_path):
     "argv, message",
     [
         (["point", "--f0", "0.5625", "--x", "0.04"], "unknown option '--x'"),
-        (["trace", "--algorithm", "rows", "--columns", "0", "--f0", "0.5:0.6", "--offset-deg", "0:10"], "--columns >= 2"),
+        (["trace", "--chord", "0", "--f0", "0.5:0.6", "--offset-deg", "0:10"], "chord must be a positive number"),
         (["point", "--f0", "1e-300"], "would not finish"),
         (["point", "--f0", "1e200"], "too large"),
         (["point", "--f0", "0.5", "--harmonics", "100000"], "more than"),
@@ -97,7 +97,7 @@ def test_system_file_duplicate_and_huge_harmonics(tmp_path):
         (["trace", "--f0", "0.05:4:100000", "--offset-deg", "0:10:100000"], "raise --max-points"),
         (["figures", "--out", "figs", "--resolution", "10000", "1000"], "raise --max-points"),
         (["point", "--f0", "0.5", "--eps", "1e300"], "too large or too small"),
-        (["trace", "--algorithm", "rows", "--f0", "0.5:0.6:9", "--offset-deg", "0:10"], "take no COUNT"),
+        (["trace", "--f0", "0.5:0.6:1", "--offset-deg", "0:10"], "COUNT must be at least 2"),
     ],
 )
 def test_cli_errors_are_one_line(argv, message, tmp_path):

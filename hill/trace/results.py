@@ -36,10 +36,6 @@ class Boundary:
         ``"corner"`` (where another zone's exponent becomes unstable, so the
         curve stops bounding the unstable set), ``"closed"``, ``"lost"``
         (step underflow) or ``"length"`` (point limit).
-    corrected : ndarray of int8, shape (m,)
-        Which parameter (0 for x, 1 for y) the ``"rows"`` and
-        ``"continuation"`` algorithms solved for at each point (empty for
-        ``"critical"``, whose corrector moves both).
     crossings : ndarray of int8, shape (m,)
         Crossing code per point (index into :data:`hill.sweep.CROSSINGS`).
     thetas : ndarray, shape (m,)
@@ -67,7 +63,6 @@ class Boundary:
     label: str = ""
     closed: bool = False
     ends: tuple = ()
-    corrected: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int8))
     crossings: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int8))
     thetas: np.ndarray = field(default_factory=lambda: np.zeros(0))
     certified: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
@@ -76,7 +71,7 @@ class Boundary:
     info: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self):
-        for name in ("points", "corrected", "crossings", "thetas", "certified", "errors", "sensitivity"):
+        for name in ("points", "crossings", "thetas", "certified", "errors", "sensitivity"):
             a = np.array(getattr(self, name), copy=True)
             a.setflags(write=False)
             object.__setattr__(self, name, a)

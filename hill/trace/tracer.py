@@ -14,7 +14,7 @@ import numpy as np
 
 from ..result import STABILITY_TOL
 from .._threads import blas_threads_for
-from ..sweep import CROSSINGS, SerialExecutor, check_method, default_workers
+from ..sweep import CROSSINGS, SerialExecutor, _die_with_parent, check_method, default_workers
 from .curve import BoundaryEquation, FollowSettings, correct, follow
 from .operator import HillOperator
 from .probe import Probe
@@ -85,6 +85,11 @@ MATCH = 1e-6
 
 CERTIFIED, COVERED, UNVERIFIED = 0, 1, 2
 
+#: Bisections on the verdict before a seed edge is given up: the Newton
+#: start gets within 2^-6 of the edge (a steep, square-root onset, as of a
+#: +1 zone where two real exponents split, needs a close start).
+SEED_BISECTIONS = 6
+
 #: Half-width of the bracket that certifies a vertex the analysis at it cannot
 #: (unit-square units: 1e-7 of the axis ranges, below the 1e-6 accuracy asked
 #: of traced points and far above the corrector's tolerance).
@@ -115,7 +120,7 @@ class _Tracer:
                                      xtol=settings.xtol, max_points=settings.max_points)
         self.factorisations = 0
         self.systems = 0
-        self.executor = None  # batches of full analyses run here when set
+        self.executor, self.workers = None, 1  # batches of full analyses run there when set
 
     def point(self, w):
         p = self.origin + self.scale * np.asarray(w[:2], float)
@@ -126,7 +131,7 @@ class _Tracer:
 
     def analyse_many(self, ws) -> None:
         """Full analyses of many unit points at once, on the executor (kept by the probe)."""
-        self.probe.prefetch([self.point(w) for w in ws], self.executor)
+        self.probe.prefetch([self.point(w) for w in ws], self.executor, self.workers)
 
     # ---------------------------------------------------------------- seed
     def seed(self, wa, wb, axis: int):
@@ -134,7 +139,7 @@ class _Tracer:
         ra, rb = self.analyse(wa), self.analyse(wb)
         if rb is None or ra is None or rb.method != "hill":
             return None
-        for _ in range(3):
+        for _ in range(SEED_BISECTIONS):
             v = self._seed_try(wa, wb, axis, ra, rb)
             if v is not None:
                 return v
@@ -178,7 +183,8 @@ class _Tracer:
             return None
         a = np.zeros(eq.dim)
         a[1 - axis] = 1.0
-        nv, ok = correct(eq, w0, v.J, v.data["borders"], a, float(w0[1 - axis]), self.settings.xtol, 8)
+        nv, ok = correct(eq, w0, v.J, v.data["borders"], a, float(w0[1 - axis]), self.settings.xtol, 12,
+                         monotone=False)
         self._count(eq)
         lo, hi = sorted((wa[axis], wb[axis]))
         pad = 0.5 * (hi - lo)
@@ -305,7 +311,12 @@ def _inside(w, slack: float = 1e-9) -> bool:
 
 
 def _pieces(verts, ends):
-    """Runs of vertices that bound the unstable set (not covered by another zone)."""
+    """Runs of vertices that bound the unstable set.
+
+    Cut out: vertices covered by another zone, and those marked ``shared``
+    (on a curve traced before, as where two degenerate exponents cross
+    together: one boundary, which must be counted once by the classifier).
+    """
     status = [v.data.get("status", (None,))[0] for v in verts]
     # an uncertified vertex takes the status of its certified neighbours when they agree
     known = [i for i, s in enumerate(status) if s is not None]
@@ -318,7 +329,7 @@ def _pieces(verts, ends):
         filled.append(s)
     out, cur, start_end = [], [], ends[0]
     for i, s in enumerate(filled):
-        if s == COVERED:
+        if s == COVERED or verts[i].data.get("shared"):
             if cur:
                 out.append((cur, (start_end, "corner")))
                 cur = []
@@ -376,7 +387,9 @@ def trace_boundaries(
     options : mapping, optional
         Further analyzer keyword arguments.
     executor : concurrent.futures.Executor, optional
-        Runs the scan; default a process pool over all cores.
+        Runs the scan and the batches of full analyses (certification,
+        hint samples); default a process pool over all cores, shut down on
+        return.
     progress : bool
         Progress lines on stderr (off by default: library calls print
         nothing).
@@ -416,7 +429,8 @@ def trace_boundaries(
     own = executor is None
     workers = default_workers() if own else (getattr(executor, "_max_workers", None) or default_workers())
     if own:
-        executor = SerialExecutor() if workers == 1 else ProcessPoolExecutor(max_workers=workers)
+        executor = (SerialExecutor() if workers == 1
+                    else ProcessPoolExecutor(max_workers=workers, initializer=_die_with_parent))
     try:
         scan = stability_chart(factory, (names[0], np.linspace(x0, x1, nx)), (names[1], np.linspace(y0, y1, ny)),
                                method=method, executor=executor, progress=progress, tol=tol, options=options)
@@ -424,14 +438,15 @@ def trace_boundaries(
         origin, scale = np.array([x0, y0]), np.array([x1 - x0, y1 - y0])
         probe = Probe(factory, method, tol, options, scale)
         tracer = _Tracer(factory, origin, scale, probe, settings)
-        tracer.executor = executor
+        tracer.executor, tracer.workers = (None if isinstance(executor, SerialExecutor) else executor), workers
         seeds = _scan_seeds(scan)
-        lines: list = []
+        lines: dict = {"all": [], "bounding": []}
         traced = []
         with blas_threads_for(0):  # small dense solves: one BLAS thread, restored after
             lost_seeds = _trace_seeds(tracer, seeds, lines, traced, progress, t_start)
             if settings.hints:
-                hinted = _hint_seeds(factory, tracer, (x0, x1), (y0, y1), nx, scan, traced)
+                hinted = _hint_seeds(factory, tracer, (x0, x1), (y0, y1), nx, scan,
+                                     [line for line, _ in lines["bounding"]])
                 seeds += hinted
                 lost_seeds += _trace_seeds(tracer, hinted, lines, traced, progress, t_start)
     finally:
@@ -462,26 +477,100 @@ def trace_boundaries(
 
 
 def _trace_seeds(tracer, seeds, lines, traced, progress, t_start) -> int:
-    """Trace from every seed not yet explained by a traced curve; returns the seeds lost."""
+    """Trace from every seed not yet explained by a traced curve; returns the seeds lost.
+
+    ``lines`` holds two lists of unit-square polylines: ``"all"`` (whole
+    traced curves, for seeds that converge onto one already traced) and
+    ``"bounding"`` (their pieces that bound the unstable set, which alone
+    explain a change of verdict on a scan edge: a curve inside another zone
+    does not).
+    """
     lost_seeds = 0
     for wa, wb, axis in seeds:
-        if lines and _crossing_count(np.array([wa]), np.array([wb]), lines)[0] % 2 == 1:
+        bounding = [line for line, _ in lines["bounding"]]
+        if bounding and _crossing_count(np.array([wa]), np.array([wb]), bounding)[0] % 2 == 1:
             continue  # the verdict change on this edge is explained by a traced curve
         v0 = tracer.seed(wa, wb, axis)
         if v0 is None:
             lost_seeds += 1
             continue
-        if any(_distance_to_polyline(v0.w[None, :2], line)[0] < DUPLICATE for line in lines):
+        eq0 = v0.data["eq"]
+        if any(_distance_to_polyline(v0.w[None, :2], line)[0] < DUPLICATE and _same_curve(curve, v0, eq0.kind)
+               for line, curve in zip(lines["all"], traced)):
             continue  # the seed converged onto a curve already traced
         eq, verts, ends = tracer.trace(v0)
-        poly = np.array([v.w[:2] for v in verts])
-        lines.append(_extend_ends(poly))
+        lines["all"].append(_extend_ends(np.array([v.w[:2] for v in verts])))
         tracer.certify(eq, verts)
-        traced.append((eq, verts, ends))
+        # where the new curve runs on a bounding curve traced before (two degenerate
+        # exponents crossing together), that stretch is one boundary, counted once
+        poly = np.array([v.w[:2] for v in verts])
+        for line, curve in lines["bounding"]:
+            close = _distance_to_polyline(poly, line) < SHARED
+            for v in (verts[i] for i in np.flatnonzero(close)):
+                if not v.data.get("shared") and _same_side(curve, v):
+                    v.data["shared"] = True
+        pieces, _ = _pieces(verts, ends)
+        curve = (eq, verts, ends)
+        lines["bounding"] += [(_extend_ends(np.array([verts[i].w[:2] for i in idx])), curve) for idx, _ in pieces]
+        traced.append(curve)
         if progress:
             sys.stderr.write(f"trace: {len(verts)} points ({eq.kind}), ends {ends}, "
                              f"{time.perf_counter() - t_start:.1f} s\n")
     return lost_seeds
+
+
+#: A seed this close (unit square) to the zero set of a traced curve's own
+#: equation lies on that curve: far above the corrector's 1e-10 and the
+#: truncation differences of two equations, far below the gap between two
+#: distinct nearby curves that matters (the two nearly degenerate whirl
+#: curves of the driveline lie ~1e-4 apart).
+SAME_CURVE = 1e-7
+
+
+def _nearest_vertex(verts, v0):
+    d = [float(np.linalg.norm(v.w[:2] - v0.w[:2])) for v in verts]
+    return verts[int(np.argmin(d))]
+
+
+def _same_side(curve, v0) -> bool:
+    """Whether ``v0`` and the traced ``curve`` beside it have their unstable side the same way.
+
+    Two bounding curves that run together this way are one boundary (two
+    nearly degenerate exponents crossing together, as the driveline's two
+    bending planes near zero misalignment); the two sides of a narrow
+    tongue face each other instead.  Decided by the exponents'
+    sensitivities (a positive dot product); undecided (a Jordan block,
+    where the sensitivity is not finite) counts as not the same.
+    """
+    sa, sb = _nearest_vertex(curve[1], v0).sensitivity, v0.sensitivity
+    if sa is None or sb is None or not (np.all(np.isfinite(sa)) and np.all(np.isfinite(sb))):
+        return False
+    return float(np.dot(sa, sb)) > 0
+
+
+def _same_curve(curve, v0, kind: str) -> bool:
+    """Whether the vertex ``v0`` (of a crossing ``kind``) lies on the traced ``curve``'s zero set.
+
+    The traced curve's equation, bordered at its vertex nearest ``v0``, is
+    evaluated at ``v0``; its first-order distance to that zero set,
+    ``|J^+ F|``, decides.  For a complex crossing the frequency is taken
+    modulo 1 and up to sign (the same pair folded otherwise).
+    """
+    eq, verts, _ = curve
+    if eq.kind != kind:
+        return False
+    vk = _nearest_vertex(verts, v0)
+    if vk.J is None or vk.x is None:
+        return True
+    w = np.array(v0.w, float)
+    if eq.kind == "complex":
+        cands = [t + k for t in (w[2], -w[2]) for k in (-1, 0, 1)]
+        w[2] = min(cands, key=lambda t: abs(t - vk.w[2]))
+    e = eq.evaluate(w, eq.borders_from(vk))
+    if not np.all(np.isfinite(e.F)):
+        return False
+    step = np.linalg.lstsq(vk.J, e.F, rcond=None)[0]
+    return float(np.linalg.norm(step)) < SAME_CURVE
 
 
 def _boundary(eq, verts, status, ends, closed, origin, scale) -> Boundary:
@@ -510,11 +599,16 @@ def _scan_seeds(scan) -> list:
 #: (a few chord deviations: the polyline is a chord approximation).
 DUPLICATE = 4 * TraceSettings.chord
 
+#: A vertex this close (unit square) to an earlier bounding curve, with its
+#: unstable side the same way, is on the same boundary (two chord
+#: deviations: the polylines' own error).
+SHARED = 2 * TraceSettings.chord
+
 #: Offsets (in scan spacings) sampled along x around a predicted zone.
 HINT_OFFSETS = (0.0, 1 / 16, -1 / 16, 1 / 8, -1 / 8, 1 / 4, -1 / 4)
 
 
-def _hint_seeds(factory, tracer: _Tracer, x_range, y_range, nx, scan, traced) -> list:
+def _hint_seeds(factory, tracer: _Tracer, x_range, y_range, nx, scan, lines) -> list:
     """Seed edges around the factory's predicted zone points (zones narrower than the scan).
 
     Each predicted point is sampled along ``x`` at :data:`HINT_OFFSETS`
@@ -540,10 +634,6 @@ def _hint_seeds(factory, tracer: _Tracer, x_range, y_range, nx, scan, traced) ->
             unit.append((u, min(v, 1.0)))
     if not unit:
         return []
-    lines = []
-    for eq, verts, ends in traced:
-        pieces, _ = _pieces(verts, ends)
-        lines += [_extend_ends(np.array([verts[i].w[:2] for i in idx])) for idx, _ in pieces]
     pending = unit
     found = []
     for off in HINT_OFFSETS:

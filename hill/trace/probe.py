@@ -50,7 +50,7 @@ class Probe:
         self.unconverged = 0
         self.failures: dict = {}
 
-    def prefetch(self, points, executor=None) -> None:
+    def prefetch(self, points, executor=None, workers: int = 1) -> None:
         """Analyse many points at once (results kept for later calls).
 
         The points not yet kept are cut into one run per worker, in the
@@ -62,9 +62,10 @@ class Probe:
         ----------
         points : iterable of (float, float)
         executor : concurrent.futures.Executor, optional
+        workers : int
+            How many runs to cut the points into.
         """
         todo = list(dict.fromkeys((float(x), float(y)) for x, y in points if (float(x), float(y)) not in self._memo))
-        workers = getattr(executor, "_max_workers", 1) if executor is not None else 1
         if executor is None or workers <= 1 or len(todo) < 2:
             for key in todo:
                 self(*key)

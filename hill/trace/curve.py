@@ -200,8 +200,12 @@ def tangent(J: np.ndarray, previous=None) -> np.ndarray:
     return t
 
 
-def correct(eq: BoundaryEquation, w0, J, borders, a, a0, xtol: float, max_steps: int):
+def correct(eq: BoundaryEquation, w0, J, borders, a, a0, xtol: float, max_steps: int, monotone: bool = True):
     """Newton (Broyden-updated) on ``F(w) = 0, a . w = a0`` from ``w0``.
+
+    With ``monotone`` (continuation steps) it gives up as soon as a Newton
+    step grows; without (seeds, which start far from the root) it runs its
+    ``max_steps``.
 
     Returns
     -------
@@ -225,7 +229,7 @@ def correct(eq: BoundaryEquation, w0, J, borders, a, a0, xtol: float, max_steps:
         if size <= xtol:
             # the Newton step estimates the distance to the root: v is within xtol
             return v, _inside(v.w, 0.05)
-        if size > last:  # growing steps: diverging, or too far for the Jacobian
+        if monotone and size > last:  # growing steps: diverging, or too far for the Jacobian
             return v, False
         last = size
         nv = eq.evaluate(v.w + dw, borders)
