@@ -85,6 +85,19 @@ MATCH = 1e-6
 
 CERTIFIED, COVERED, UNVERIFIED = 0, 1, 2
 
+#: A cut where a curve enters another zone is located to this (unit square):
+#: a fifth of the scan spacing of a 100-point grid, so that a grid cell's
+#: verdict near a corner is not left to a gap in the polyline.
+CORNER_RESOLUTION = 2e-3
+
+#: A complex branch lost within this of theta / omega = 0 or 1/2 (mod 1)
+#: has met the real axis: the real curve is started there.
+SWITCH_T = 0.02
+
+#: The real curve's point must lie this close (unit square) to where the
+#: complex branch was lost (a few of the smallest steps taken there).
+SWITCH_REACH = 0.02
+
 #: Bisections on the verdict before a seed edge is given up: the Newton
 #: start gets within 2^-6 of the edge (a steep, square-root onset, as of a
 #: +1 zone where two real exponents split, needs a close start).
@@ -229,13 +242,63 @@ class _Tracer:
         self._count(eq)
         return eq, verts, ends
 
+    def switch(self, eq, verts, ends) -> list:
+        """Seeds of the real-multiplier curves where a complex branch ends lost at theta = 0 or pi.
+
+        A complex pair reaching ``-1`` (``t = theta / omega`` at a
+        half-integer) or ``+1`` (an integer) merges onto the real axis: the
+        complex equation degenerates there (its two roots in ``t`` meet)
+        and the boundary goes on as a ``-1`` (or ``+1``) curve through that
+        point.  From each such lost end the real equation is started with
+        the complex null vector, relabelled onto half-integer (or integer)
+        harmonics, and solved across the branch's last direction.
+        """
+        if eq.kind != "complex" or len(verts) < 2:
+            return []
+        out = []
+        for end, (v, u) in zip(ends, ((verts[0], verts[1]), (verts[-1], verts[-2]))):
+            if end != "lost" or v.x is None:
+                continue
+            t = float(v.w[2])
+            if abs(abs(t - round(t)) - 0.5) < SWITCH_T:
+                kind, shift = "-1", int(math.floor(t))
+            elif abs(t - round(t)) < SWITCH_T:
+                kind, shift = "+1", int(round(t))
+            else:
+                continue
+            real = BoundaryEquation(self.factory, self.origin, self.scale, kind, eq.N)
+            w0 = np.array(v.w[:2], float)
+            start = self._start(real, w0, v.x.reshape(-1, v.op.n), shift)
+            if start is None:
+                continue
+            a = np.array(v.w[:2] - u.w[:2], float)
+            norm = float(np.linalg.norm(a))
+            if not norm > 0:
+                continue
+            a /= norm
+            nv, ok = correct(real, w0, start.J, start.data["borders"], a, float(np.dot(a, w0)),
+                             self.settings.xtol, 12, monotone=False)
+            self._count(real)
+            if not ok or not _inside(nv.w) or np.linalg.norm(nv.w - w0) > SWITCH_REACH:
+                continue
+            nb = real.borders_from(nv, start.data["borders"])
+            nv = real.rebordered(nv, nb)
+            real.jacobian(nv)
+            nv.data["borders"], nv.data["eq"] = nb, real
+            out.append(nv)
+        return out
+
     # ------------------------------------------------------------- certify
     def status(self, eq, v):
         """(status, error bound) of a vertex, from full analyses.
 
         At the vertex: the traced exponent must be on the imaginary axis
         and every other one stable; the bound is ``(|Re lam| + error) /
-        |grad Re lam|``.  Where that analysis cannot decide (it missed its
+        |grad Re lam|``.  Another exponent unstable by less than ``|grad
+        Re lam|`` times the bracket half-width (its zone's boundary within
+        that distance, by the traced exponent's gradient) leaves the vertex
+        certified, with that distance as its bound; more, and the vertex
+        lies inside another zone (covered).  Where that analysis cannot decide (it missed its
         tolerance, as at the Jordan block where two exponents of an
         undamped system meet, or the gradient is not finite), the vertex is
         bracketed instead: the verdicts at ``BRACKET`` either side along
@@ -256,11 +319,17 @@ class _Tracer:
             if near.any():
                 others = r.exponents.real[~near]
                 slope = float(np.linalg.norm(v.sensitivity)) if v.sensitivity is not None else math.nan
-                if np.any(others > STABILITY_TOL * omega):
+                excess = float(np.max(others, initial=-math.inf)) - STABILITY_TOL * omega
+                reach = BRACKET * float(np.linalg.norm(self.scale))
+                if excess > 0 and not (math.isfinite(slope) and slope > 0 and excess / slope <= reach):
                     out = (COVERED, math.nan)
                 elif math.isfinite(slope) and slope > 0:
+                    # an exponent unstable by less than the gradient times the bracket is
+                    # a zone whose boundary lies that close (the two bending planes' nearly
+                    # degenerate whirl pair, or a corner): the vertex is within that of the
+                    # boundary of the unstable set too
                     dev = float(np.max(np.abs(r.exponents.real[near]))) + r.error_estimate
-                    out = (CERTIFIED, dev / slope)
+                    out = (CERTIFIED, max(dev, excess) / slope)
             if r.harmonics is not None and r.harmonics + 1 > eq.N:
                 v.data["harmonics_short"] = r.harmonics
         if out is None:
@@ -304,6 +373,44 @@ class _Tracer:
         self.analyse_many([verts[i].w for i in between])
         for i in between:
             self.status(eq, verts[i])
+        self._refine_corners(eq, verts)
+
+    def _refine_corners(self, eq, verts) -> None:
+        """Bisect each step between a covered and an uncovered vertex (in place).
+
+        The curve is cut where it enters another zone; on a long straight
+        step that cut would leave a gap of the step's length.  Points of
+        the curve are inserted (corrected onto it across the chord's
+        midpoint) and certified until the covered and uncovered vertices lie
+        within :data:`CORNER_RESOLUTION` of each other.
+        """
+        i = 0
+        while i < len(verts) - 1:
+            a, b = verts[i], verts[i + 1]
+            sa, sb = (v.data.get("status", (None,))[0] for v in (a, b))
+            if None in (sa, sb) or (sa == COVERED) == (sb == COVERED) or \
+                    np.linalg.norm(b.w[:2] - a.w[:2]) <= CORNER_RESOLUTION:
+                i += 1
+                continue
+            mid = self._midpoint(eq, a, b)
+            if mid is None:
+                i += 1
+                continue
+            self.status(eq, mid)
+            verts.insert(i + 1, mid)
+
+    def _midpoint(self, eq, a, b):
+        """The curve's point across the midpoint of the chord ``a``-``b`` (None if the corrector fails)."""
+        chord = b.w - a.w
+        wm = a.w + 0.5 * chord
+        borders = eq.borders_from(a)
+        nv, ok = correct(eq, wm, a.J, borders, chord, float(np.dot(chord, wm)), self.settings.xtol, 8)
+        self._count(eq)
+        if not ok or not _inside(nv.w):
+            return None
+        nv = eq.rebordered(nv, eq.borders_from(nv, borders))
+        eq.jacobian(nv)
+        return nv
 
 
 def _inside(w, slack: float = 1e-9) -> bool:
@@ -486,14 +593,20 @@ def _trace_seeds(tracer, seeds, lines, traced, progress, t_start) -> int:
     does not).
     """
     lost_seeds = 0
-    for wa, wb, axis in seeds:
-        bounding = [line for line, _ in lines["bounding"]]
-        if bounding and _crossing_count(np.array([wa]), np.array([wb]), bounding)[0] % 2 == 1:
-            continue  # the verdict change on this edge is explained by a traced curve
-        v0 = tracer.seed(wa, wb, axis)
-        if v0 is None:
-            lost_seeds += 1
-            continue
+    queue = list(seeds)
+    while queue:
+        item = queue.pop(0)
+        if isinstance(item, tuple):
+            wa, wb, axis = item
+            bounding = [line for line, _ in lines["bounding"]]
+            if bounding and _crossing_count(np.array([wa]), np.array([wb]), bounding)[0] % 2 == 1:
+                continue  # the verdict change on this edge is explained by a traced curve
+            v0 = tracer.seed(wa, wb, axis)
+            if v0 is None:
+                lost_seeds += 1
+                continue
+        else:
+            v0 = item  # a real curve started where a complex branch met the real axis
         eq0 = v0.data["eq"]
         if any(_distance_to_polyline(v0.w[None, :2], line)[0] < DUPLICATE and _same_curve(curve, v0, eq0.kind)
                for line, curve in zip(lines["all"], traced)):
@@ -513,6 +626,7 @@ def _trace_seeds(tracer, seeds, lines, traced, progress, t_start) -> int:
         curve = (eq, verts, ends)
         lines["bounding"] += [(_extend_ends(np.array([verts[i].w[:2] for i in idx])), curve) for idx, _ in pieces]
         traced.append(curve)
+        queue[:0] = tracer.switch(eq, verts, ends)
         if progress:
             sys.stderr.write(f"trace: {len(verts)} points ({eq.kind}), ends {ends}, "
                              f"{time.perf_counter() - t_start:.1f} s\n")
