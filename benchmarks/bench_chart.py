@@ -45,7 +45,6 @@ import floquet_ref
 import hill
 from hill.chart import StabilityChart, stability_chart
 from hill.models import MathieuFactory, TwoDofFactory, driveline_factory
-from hill.result import STABILITY_TOL
 from hill.sweep import SerialExecutor
 from hill.trace.results import _crossing_count, _extend_ends
 
@@ -134,8 +133,9 @@ def _check_points(factory, traced, k):
     """Monodromy verdicts POINT_ACCURACY either side of ``k`` traced points, along the normal.
 
     The normal is that of the polyline at the point (its neighbours' chord,
-    turned); a point is inconclusive where the reference's own error
-    estimate does not settle either verdict.  Returns ``(not bracketed,
+    turned); the verdict is the sign of the reference's growth rate, and a
+    point is inconclusive where the reference's own error estimate does not
+    settle either sign.  Returns ``(not bracketed,
     inconclusive, checked)``.
     """
     pts = [(b, i) for b in traced for i in range(1, len(b.points) - 1)]
@@ -149,9 +149,11 @@ def _check_points(factory, traced, k):
         for sign in (-1, 1):
             x, y = b.points[i] + sign * POINT_ACCURACY * normal
             r = floquet_ref.analyze(factory(x, y), tol=1e-10)
-            margin = r.growth_rate - STABILITY_TOL * r.omega
-            sure = sure and abs(margin) > r.error_estimate
-            verdicts.append(margin <= 0)
+            # the boundary is growth rate 0; the verdict's offset STABILITY_TOL * omega
+            # moves the verdict's own level set by that over |grad Re lam| (up to 3e-6
+            # on the flattest driveline curves), so the sign of the growth rate decides
+            sure = sure and abs(r.growth_rate) > r.error_estimate
+            verdicts.append(r.growth_rate <= 0)
         if not sure:
             inconclusive += 1
         elif verdicts[0] == verdicts[1]:

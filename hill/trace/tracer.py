@@ -85,6 +85,11 @@ MATCH = 1e-6
 
 CERTIFIED, COVERED, UNVERIFIED = 0, 1, 2
 
+#: An unstable exponent this close (units of omega, wrapped) to the traced one
+#: is its nearly degenerate partner: the driveline's two bending planes split
+#: by ~1e-5 omega under misalignment; distinct zones' exponents lie farther.
+PARTNER = 1e-3
+
 #: A cut where a curve enters another zone is located to this (unit square):
 #: a fifth of the scan spacing of a 100-point grid, so that a grid cell's
 #: verdict near a corner is not left to a gap in the polyline.
@@ -294,11 +299,12 @@ class _Tracer:
 
         At the vertex: the traced exponent must be on the imaginary axis
         and every other one stable; the bound is ``(|Re lam| + error) /
-        |grad Re lam|``.  Another exponent unstable by less than ``|grad
-        Re lam|`` times the bracket half-width (its zone's boundary within
-        that distance, by the traced exponent's gradient) leaves the vertex
-        certified, with that distance as its bound; more, and the vertex
-        lies inside another zone (covered).  Where that analysis cannot decide (it missed its
+        |grad Re lam|``.  A nearly degenerate partner (within ``PARTNER``
+        omega of the traced exponent: the same mode in the other bending
+        plane) unstable by less than ``|grad Re lam|`` times the bracket
+        half-width has its boundary within that distance, and leaves the
+        vertex certified with that bound; any other unstable exponent puts
+        the vertex inside another zone (covered).  Where that analysis cannot decide (it missed its
         tolerance, as at the Jordan block where two exponents of an
         undamped system meet, or the gradient is not finite), the vertex is
         bracketed instead: the verdicts at ``BRACKET`` either side along
@@ -317,11 +323,17 @@ class _Tracer:
             if eq.kind == "complex":
                 near |= _wrapped(r.exponents, np.conj(target), omega) <= MATCH * omega + 10 * r.error_estimate
             if near.any():
-                others = r.exponents.real[~near]
+                others = r.exponents[~near]
                 slope = float(np.linalg.norm(v.sensitivity)) if v.sensitivity is not None else math.nan
-                excess = float(np.max(others, initial=-math.inf)) - STABILITY_TOL * omega
                 reach = BRACKET * float(np.linalg.norm(self.scale))
-                if excess > 0 and not (math.isfinite(slope) and slope > 0 and excess / slope <= reach):
+                unstable = others[others.real > STABILITY_TOL * omega]
+                # a partner within PARTNER omega of the traced exponent is the same mode in
+                # the other bending plane (nearly degenerate): its gradient is the traced one's
+                partner = (_wrapped(unstable, complex(target), omega) <= PARTNER * omega) | (
+                    _wrapped(unstable, np.conj(target), omega) <= PARTNER * omega)
+                excess = float(np.max(unstable.real, initial=-math.inf)) - STABILITY_TOL * omega
+                if unstable.size and not (partner.all() and math.isfinite(slope) and slope > 0
+                                          and excess / slope <= reach):
                     out = (COVERED, math.nan)
                 elif math.isfinite(slope) and slope > 0:
                     # an exponent unstable by less than the gradient times the bracket is
@@ -329,7 +341,7 @@ class _Tracer:
                     # degenerate whirl pair, or a corner): the vertex is within that of the
                     # boundary of the unstable set too
                     dev = float(np.max(np.abs(r.exponents.real[near]))) + r.error_estimate
-                    out = (CERTIFIED, max(dev, excess) / slope)
+                    out = (CERTIFIED, max(dev, excess, 0.0) / slope)
             if r.harmonics is not None and r.harmonics + 1 > eq.N:
                 v.data["harmonics_short"] = r.harmonics
         if out is None:
@@ -339,7 +351,7 @@ class _Tracer:
             # crossing where the gradient is a rounding artefact) gives a loose
             # bound; the bracket certifies to its half-width when it can
             tighter = self._bracket(v)
-            if tighter[0] == CERTIFIED:
+            if tighter[0] != UNVERIFIED:  # certified to the bracket's width, or inside another zone
                 out = tighter
         v.data["status"] = out
         return out
