@@ -13,6 +13,7 @@ from .result import ConvergenceWarning, FloquetResult, canonical_exponents, expo
 from .selection import central_classes, harmonic_energy, select_exponents, shifted_copy
 from .selection import DUPLICATE_EXPONENT_TOL as DUPLICATE_TOL
 from .structured import Chain, fit_harmonics, mean_start, ritz_pairs, solve_structured
+from .structured_sparse import SPARSE_MAX_DENSITY, SparseChain
 from .system import PeriodicSystem, _readonly
 
 __all__ = ["analyze", "DEFAULT_MAX_SIZE"]
@@ -97,6 +98,19 @@ STRUCTURED_MIN_STATE = 4
 #: chart end in a collision that the dense level then has to settle anyway.
 COLD_DENSE_MAX_ROWS = 200
 
+#: Second-order systems with one harmonic, at least this many coordinates and
+#: sparse mean coefficients (:data:`hill.structured_sparse.SPARSE_MAX_DENSITY`)
+#: take the sparse structured solver (a sparse LU per Newton step) instead of
+#: the dense chain.  Measured by benchmarks/bench_large.py on the beam rotor:
+#: see the crossover there.
+SPARSE_MIN_DOF = 40
+
+#: The sparse solver's cold start: the classes of the dense truncation at this
+#: many harmonics (centroid-window rule, no corrections).  One harmonic holds
+#: the two harmonics an asymmetric shaft's fast modes live on, which the mean
+#: system (isotropic, its modes far from the split ones) does not.
+SPARSE_START_HARMONICS = 1
+
 #: Rounds of start repair (a non-central copy moved to the centre, a
 #: duplicated class sent to another root) before the dense path decides.
 REPAIR_ROUNDS = 1
@@ -158,7 +172,7 @@ def _pencil_scale(system: PeriodicSystem, N: int) -> float:
     return 1.0 + c["K"] + c["C"] + N * system.omega * max(1.0, c["M"])
 
 
-def _solve(system: PeriodicSystem, N: int, start=None, chain=None, timings=None, tol: float = 0.0):
+def _solve(system: PeriodicSystem, N: int, start=None, chain=None, timings=None, tol: float = 0.0, pick=None):
     """One truncation: selected, corrected exponents and their data.
 
     With a ``start`` (unfolded exponents and eigenvectors of a nearby
@@ -167,24 +181,53 @@ def _solve(system: PeriodicSystem, N: int, start=None, chain=None, timings=None,
     central eigenpair per Floquet class, the classes are taken afresh from
     the dense eigen-decomposition of the smallest truncation
     (``MIN_HARMONICS``, cheap) and refined at ``N`` from there; if that fails
-    too, the dense eigen-decomposition at ``N`` decides.
+    too, the dense eigen-decomposition at ``N`` decides.  ``pick`` (from
+    ``select``) chooses the exponents wanted among all classes of a dense
+    level.
     """
     t0 = time.perf_counter()
     if start is not None and chain is not None:
         found = _structured_eigenpairs(system, N, start, chain, tol)
         if found is None and N > MIN_HARMONICS:
             _tick(timings, "structured-failed", t0)
-            fresh = _dense(system, MIN_HARMONICS, timings)["start"]
+            if isinstance(chain, SparseChain):
+                fresh = _picked(_dense_classes(system, MIN_HARMONICS, timings), pick)
+            else:
+                fresh = _dense(system, MIN_HARMONICS, timings, pick)["start"]
             t0 = time.perf_counter()
             found = _structured_eigenpairs(system, N, fresh, chain, tol)
         if found is not None:
             _tick(timings, "structured", t0)
             return _finish(system, N, *found, timings=timings)
         _tick(timings, "structured-failed", t0)
-    return _dense(system, N, timings)
+    return _dense(system, N, timings, pick)
 
 
-def _dense(system: PeriodicSystem, N: int, timings=None):
+def _picked(start, pick):
+    """The wanted part of a start ``(lam, Q)`` of all classes."""
+    if pick is None or start is None:
+        return start
+    idx = pick(start[0])
+    return start[0][idx], start[1][:, :, idx]
+
+
+def _dense_classes(system: PeriodicSystem, N: int, timings=None):
+    """Start ``(lam, Q)``: the classes of the dense truncation ``N``, without corrections.
+
+    Falls back to the mean system's eigenpairs if the window rule cannot
+    tell the classes apart at ``N``.
+    """
+    t0 = time.perf_counter()
+    spec = hill_spectrum(system, N)
+    sel = select_exponents(spec, system.state_dim, system.n, system.omega)
+    _tick(timings, "start", t0)
+    if sel.index.size != system.state_dim:
+        return mean_start(system)
+    nq = system.n if system.order == 2 else system.state_dim
+    return spec.eigenvalues[sel.index], np.ascontiguousarray(spec.eigenvectors[:, :nq, sel.index])
+
+
+def _dense(system: PeriodicSystem, N: int, timings=None, pick=None):
     """One truncation by the dense eigen-decomposition and the centroid-window selection."""
     t0 = time.perf_counter()
     spec = hill_spectrum(system, N)
@@ -199,15 +242,16 @@ def _dense(system: PeriodicSystem, N: int, timings=None):
             f"found {sel.index.size} (omega = {system.omega:.3g} against a Hill matrix of scale "
             f"{_pencil_scale(system, N):.3g}: its copies differ by less than rounding); rescale time"
         )
-    raw = spec.eigenvalues[sel.index]
-    V = spec.eigenvectors[:, :, sel.index]
-    W = spec.left_eigenvectors(sel.index)
+    index = sel.index if pick is None else sel.index[pick(spec.eigenvalues[sel.index])]
+    raw = spec.eigenvalues[index]
+    V = spec.eigenvectors[:, :, index]
+    W = spec.left_eigenvectors(index)
     # distance to the nearest other eigenvalue of the truncation
     dist = np.abs(spec.eigenvalues[None, :] - raw[:, None])
-    dist[np.arange(raw.size), sel.index] = np.inf
+    dist[np.arange(raw.size), index] = np.inf
     _tick(timings, "selection", t0)
-    energy = sel.energy[sel.index]
-    return _finish(system, N, raw, V, W, energy, sel.centroid[sel.index], dist.min(axis=1), sel.rule, spec.solver, timings=timings)
+    energy = sel.energy[index]
+    return _finish(system, N, raw, V, W, energy, sel.centroid[index], dist.min(axis=1), sel.rule, spec.solver, timings=timings)
 
 
 def _tick(timings, key, t0):
@@ -223,7 +267,7 @@ def _structured_eigenpairs(system, N, start, chain, tol=0.0):
     rounds; what still fails the class check goes to the dense path.
     """
     lam0, Q0 = start
-    s = system.state_dim
+    s = lam0.size  # the state dimension, or fewer with ``select``
     omega = system.omega
     solve, partner = _conjugate_plan(lam0, omega) if system.is_real else (np.arange(lam0.size), np.zeros(0, int))
     starts_l = lam0[solve].astype(complex)
@@ -324,6 +368,8 @@ def _repair_starts(chain, N, raw, V, centroid, n_solved, partner, starts, starts
         for i, j in np.argwhere(np.tril(d <= DUPLICATE_TOL * omega, -1))
         if _is_copy(raw[i], V[:, :, i], raw[j], V[:, :, j], omega)
     }
+    if pairs and isinstance(chain, SparseChain):
+        return None  # no Ritz subspace on the sparse chain: the dense path decides
     for i, j in sorted(pairs):
         k = i if i < n_solved else (j if j < n_solved else None)
         if k is None:
@@ -551,7 +597,12 @@ def _liouville_ok(run, system: PeriodicSystem, tol: float) -> bool:
 
 
 def _liouville(run, system: PeriodicSystem) -> float:
-    """|sum of Re(exponents) - mean trace|: zero for the true exponents."""
+    """|sum of Re(exponents) - mean trace|: zero for the true exponents.
+
+    Zero (not available) when only some exponents were computed (``select``).
+    """
+    if run["exponents"].size != system.state_dim:
+        return 0.0
     return abs(run["exponents"].real.sum() - system.mean_trace().real)
 
 
@@ -564,6 +615,7 @@ def analyze(
     guess: "int | FloquetResult | None" = None,
     solver: str = "auto",
     balance: "bool | None" = None,
+    select=None,
 ) -> FloquetResult:
     """Floquet exponents of a periodic system by Hill's method.
 
@@ -587,7 +639,8 @@ def analyze(
     max_harmonics : int, optional
         Largest truncation the adaptive scheme may use, the first one
         included; default: the largest whose Hill matrix has at most
-        :data:`DEFAULT_MAX_SIZE` rows.
+        :data:`DEFAULT_MAX_SIZE` rows (:data:`MAX_ROWS` on the sparse
+        structured path, whose cost grows only linearly with the truncation).
     guess : int or FloquetResult, optional
         A warm start.  A ``FloquetResult`` of this function for a nearby
         system (a neighbouring point of a sweep or root search) gives its
@@ -618,6 +671,17 @@ def analyze(
         systems with at least :data:`BALANCE_MIN_DOF` coordinates
         (finite-element models).  ``harmonic_content``, ``participation``
         and the start data are always in the system's own coordinates.
+    select : tuple, optional
+        Compute only some exponents: ``("least_damped", k)``, the ``k`` with
+        the largest real parts, or ``("band", f_lo, f_hi)``, those whose
+        frequency ``|Im lam|`` (of the unfolded central copy: the frequency
+        of the solution's central harmonic) lies in ``[f_lo, f_hi]``.  The
+        classes are chosen once, at the first truncation, and refined
+        through the levels; ``error_estimate`` and ``converged`` certify
+        the selected exponents (truncation correction, rounding, change
+        between levels), while the Liouville check, which needs all of
+        them, is not made (``info["liouville_residual"]`` is None).
+        Default None: all ``state_dim`` exponents.
 
     Returns
     -------
@@ -635,7 +699,8 @@ def analyze(
         If ``system`` is not a :class:`PeriodicSystem`, ``harmonics`` or
         ``max_harmonics`` is not a positive integer, ``guess`` is neither a
         positive integer nor a Hill result of a system of the same size,
-        ``solver`` is unknown, or ``tol`` is not positive.
+        ``solver`` is unknown, ``select`` is malformed or selects nothing,
+        or ``tol`` is not positive.
 
     Warns
     -----
@@ -660,9 +725,16 @@ def analyze(
     if d is not None:
         system = _scaled(system, d)
     s = system.state_dim
+    pick = _picker(select, s)
     H = system.bandwidth
+    if solver not in ("auto", "structured", "dense"):
+        raise ValueError(f"solver must be 'auto', 'structured' or 'dense', got {solver!r}")
+    structured = H == 1 and (solver == "structured" or (solver == "auto" and s >= STRUCTURED_MIN_STATE))
+    sparse = (structured and system.order == 2 and system.n >= SPARSE_MIN_DOF
+              and SparseChain.density(system) <= SPARSE_MAX_DENSITY)
     if max_harmonics is None:
-        max_harmonics = max(MIN_HARMONICS, (DEFAULT_MAX_SIZE // s - 1) // 2)
+        # the sparse solver's memory grows only linearly with the truncation
+        max_harmonics = max(MIN_HARMONICS, ((MAX_ROWS if sparse else DEFAULT_MAX_SIZE) // s - 1) // 2)
     elif isinstance(max_harmonics, bool) or not isinstance(max_harmonics, (int, np.integer)) or max_harmonics < 1:
         raise ValueError(f"max_harmonics must be a positive integer, got {max_harmonics!r}")
     max_harmonics = int(max_harmonics)
@@ -688,6 +760,9 @@ def analyze(
     start = None
     if isinstance(guess, FloquetResult):
         start = _start_of(guess, system)
+        if pick is None and start[0].size != s:
+            raise ValueError(f"guess holds {start[0].size} of the {s} exponents (a select= result); "
+                             "pass the same select, or a full result")
         if d is not None:
             start = (start[0], start[1] / d[None, :, None])
         guess = guess.harmonics
@@ -695,8 +770,6 @@ def analyze(
         if isinstance(guess, bool) or not isinstance(guess, (int, np.integer)) or guess < 1:
             raise ValueError(f"guess must be a positive integer or a FloquetResult of hill.analyze, got {guess!r}")
         guess = int(min(guess, max_harmonics))
-    if solver not in ("auto", "structured", "dense"):
-        raise ValueError(f"solver must be 'auto', 'structured' or 'dense', got {solver!r}")
 
     t_start = time.perf_counter()
     timings: dict[str, float] = {}
@@ -705,24 +778,30 @@ def analyze(
     history = []
     stalled = False
     chain = None
-    if H == 1 and (solver == "structured" or (solver == "auto" and s >= STRUCTURED_MIN_STATE)):
-        chain = Chain(system)
+    if structured:
+        chain = SparseChain(system) if sparse else Chain(system)
         N_first = harmonics if harmonics is not None else (guess or N_start)
-        if start is None and s * (2 * N_first + 1) > COLD_DENSE_MAX_ROWS:
+        if start is None and sparse:
+            start = _dense_classes(system, SPARSE_START_HARMONICS, timings)
+        elif start is None and (pick is not None or s * (2 * N_first + 1) > COLD_DENSE_MAX_ROWS):
             # too large for a dense first level: start from the mean system
             t0 = time.perf_counter()
             start = mean_start(system)
             _tick(timings, "start", t0)
+    if start is not None and pick is not None and start[0].size == s:
+        start = _picked(start, pick)
+        if start[0].size == 0:
+            raise ValueError(f"select={select!r} selects no exponent of this system")
 
     def level(N, start):
-        return _solve(system, N, start, chain, timings, tol)
+        return _solve(system, N, start, chain, timings, tol, pick)
 
     if harmonics is not None:
         runs = [level(harmonics, start)]
         consistent = True
     elif H == 0:
         # constant coefficients: every truncation is exact
-        runs = [_solve(system, 1, timings=timings)]
+        runs = [_solve(system, 1, timings=timings, pick=pick)]
         consistent = True
     else:
         runs = [level(N_start if guess is None else guess, start)]
@@ -785,7 +864,8 @@ def analyze(
             "harmonic_shift": final["shift"],
             "condition": final["condition"],
             "centroid": final["centroid"],
-            "liouville_residual": float(liouville),
+            "liouville_residual": None if lam.size != s else float(liouville),
+            "select": select,
             "truncation_correction": float(final["correction"]),
             "consistent": consistent,
             "warm_start": guess,
@@ -808,6 +888,27 @@ def analyze(
     return result
 
 
+def _picker(select, s: int):
+    """The index rule of ``select``: exponents (unfolded) -> indices of those wanted."""
+    if select is None:
+        return None
+    if not isinstance(select, (tuple, list)) or not select or select[0] not in ("least_damped", "band"):
+        raise ValueError(f"select must be ('least_damped', k) or ('band', f_lo, f_hi), got {select!r}")
+    if select[0] == "least_damped":
+        k = select[1] if len(select) == 2 else None
+        if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 1 <= k <= s:
+            raise ValueError(f"select=('least_damped', k) needs an integer k in 1..{s}, got {select!r}")
+        return lambda lam: np.sort(np.argsort(-np.round(lam.real, 12), kind="stable")[: int(k)])
+    if len(select) != 3:
+        raise ValueError(f"select=('band', f_lo, f_hi) needs two frequencies, got {select!r}")
+    from ._checks import real_number
+
+    lo, hi = real_number(select[1], "f_lo"), real_number(select[2], "f_hi")
+    if not 0 <= lo <= hi:
+        raise ValueError(f"select=('band', f_lo, f_hi) needs 0 <= f_lo <= f_hi, got {select!r}")
+    return lambda lam: np.flatnonzero((np.abs(lam.imag) >= lo) & (np.abs(lam.imag) <= hi))
+
+
 def _start_of(result: FloquetResult, system: PeriodicSystem):
     """Start exponents and eigenvectors of a previous Hill result."""
     start = result.info.get("start") if result.method == "hill" else None
@@ -815,7 +916,7 @@ def _start_of(result: FloquetResult, system: PeriodicSystem):
     if start is None:
         raise ValueError("guess must be a FloquetResult of hill.analyze (it carries no start data)")
     lam, Q = start
-    if lam.shape != (system.state_dim,) or Q.shape[1:] != (nq, system.state_dim):
+    if lam.ndim != 1 or not 0 < lam.size <= system.state_dim or Q.shape[1:] != (nq, lam.size):
         raise ValueError(
             f"guess is the result of a system with {lam.size} exponents; this system has {system.state_dim}"
         )

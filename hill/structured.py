@@ -419,7 +419,7 @@ def solve_structured(chain: Chain, N: int, lam0, Q0, tol: float = 0.0) -> Struct
 
     Parameters
     ----------
-    chain : Chain
+    chain : Chain or hill.structured_sparse.SparseChain
     N : int
         Truncation.
     lam0 : array_like of complex, shape (m,)
@@ -436,6 +436,8 @@ def solve_structured(chain: Chain, N: int, lam0, Q0, tol: float = 0.0) -> Struct
     -------
     StructuredSolution
     """
+    if hasattr(chain, "newton"):  # a sparse chain (hill.structured_sparse) iterates itself
+        return chain.newton(N, lam0, Q0, tol)
     with np.errstate(all="ignore"):  # a diverging start ends as not converged, silently
         return _solve_structured(chain, N, np.array(lam0, dtype=complex), fit_harmonics(np.asarray(Q0, complex), N), tol)
 

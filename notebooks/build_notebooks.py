@@ -383,10 +383,123 @@ substantial part of the *energy* at the bending frequency: the zone is a genuine
 torsion-bending combination, as its label `(f_phi+f1)/2, torsion-bending` says."""),
 ]
 
+
+ROSS_ASYMMETRIC_SHAFT = [
+    ("md", """\
+# A ROSS rotor with an asymmetric shaft section
+
+[ROSS](https://github.com/petrobras/ross) assembles finite-element rotors and draws their
+Campbell diagrams, a time-invariant analysis.  An asymmetric shaft section (a keyway, a flat,
+a crack held open) turns with the shaft, so seen from the fixed frame its stiffness varies
+twice a revolution and opens parametric instability zones that no Campbell diagram shows.
+
+Here a ROSS rotor (6 Euler-Bernoulli elements, a disk, two damped bearings) gets two
+elements with principal bending stiffnesses `EI (1 +- 0.4)`; `hill.models.from_ross` takes
+ROSS's assembled `M, C, G, K` at each speed and adds the `2 Omega` stiffness term
+(`hill.models.ross_asymmetric_section`), and `hill.analyze` gives the Floquet exponents.
+The unstable speed ranges are located on a sweep and their edges found by root finding on the
+growth rate; they are drawn next to ROSS's own Campbell diagram (docs/rotors.md has the
+derivations)."""),
+    ("py", """\
+import contextlib
+import io
+import time
+
+import matplotlib.pyplot as plt
+import numpy as np
+from scipy.optimize import brentq
+
+import hill
+from hill.models import from_ross, ross_asymmetric_section
+
+with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+    import ross as rs  # prints notes about optional libraries on import
+
+    steel = rs.Material(name="Steel", rho=7810, E=211e9, G_s=81.2e9)
+    shaft = [rs.ShaftElement(L=0.25, idl=0.0, odl=0.05, material=steel, shear_effects=False,
+                             rotary_inertia=True, gyroscopic=True) for _ in range(6)]
+    disk = [rs.DiskElement.from_geometry(n=3, material=steel, width=0.07, i_d=0.05, o_d=0.28)]
+    bearings = [rs.BearingElement(n=0, kxx=1e6, cxx=20.0), rs.BearingElement(n=6, kxx=1e6, cxx=20.0)]
+    rotor = rs.Rotor(shaft, disk, bearings)
+
+keyway = ross_asymmetric_section(rotor, [2, 3], asymmetry=0.4)  # the two elements next to the disk
+print(from_ross(rotor, 100.0, [keyway]))"""),
+    ("md", """\
+## ROSS's Campbell diagram
+
+ROSS's damped natural frequencies over the speed range (its `run_campbell`), drawn from its
+results with matplotlib."""),
+    ("py", """\
+speeds_c = np.linspace(0.0, 1250.0, 26)
+t = time.perf_counter()
+with contextlib.redirect_stdout(io.StringIO()):
+    campbell = rotor.run_campbell(speeds_c, frequencies=8)
+print(f"ROSS Campbell diagram: {time.perf_counter() - t:.1f} s")
+wn0 = np.sort(campbell.wd[0])[::2]  # each lateral frequency appears twice (two planes) at rest
+print("natural frequencies at rest, rad/s:", np.round(wn0, 1))"""),
+    ("md", """\
+## Floquet growth rate over speed, and the unstable ranges
+
+Each speed is warm-started from the previous one.  A zone's edges are the roots of the growth
+rate (it crosses zero there), found by Brent's method between sweep points of different
+sign."""),
+    ("py", """\
+tol = 1e-5  # rad/s; the exponents are of order 10..1e4 rad/s
+
+
+def growth(speed, guess=None):
+    return hill.analyze(from_ross(rotor, speed, [keyway]), tol=tol, guess=guess)
+
+
+t = time.perf_counter()
+speeds = np.linspace(20.0, 1250.0, 42)
+results, prev = [], None
+for w in speeds:
+    prev = growth(w, prev)
+    results.append(prev)
+rates = np.array([r.growth_rate for r in results])
+# each edge's evaluations warm-start from the sweep point just below it
+edges = [brentq(lambda w, r=results[i]: growth(w, r).growth_rate, speeds[i], speeds[i + 1], xtol=1e-4 * speeds[i])
+         for i in np.flatnonzero(rates[:-1] * rates[1:] < 0)]
+assert rates[0] < 0 and rates[-1] < 0 and len(edges) % 2 == 0
+zones = list(zip(edges[0::2], edges[1::2]))
+print(f"sweep and edges: {time.perf_counter() - t:.1f} s")
+for lo, hi in zones:
+    print(f"unstable from {lo:8.2f} to {hi:8.2f} rad/s")
+# the time-invariant rotor (round shaft) at the same speeds
+mean_rate = max(hill.analyze(from_ross(rotor, w), tol=tol).growth_rate for w in speeds)
+print(f"largest growth rate without the asymmetry: {mean_rate:.3g} 1/s")"""),
+    ("py", """\
+fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
+for k in range(campbell.wd.shape[1]):
+    ax1.plot(speeds_c, campbell.wd[:, k], ".-", color="tab:blue", lw=0.8, ms=3)
+ax1.plot(speeds_c, speeds_c, "k--", lw=0.8, label="1X")
+for lo, hi in zones:
+    for ax in (ax1, ax2):
+        ax.axvspan(lo, hi, color="tab:red", alpha=0.25)
+ax1.set_ylim(0, 1800)
+ax1.set_ylabel("ROSS damped natural frequency, rad/s")
+ax1.set_title("ROSS's Campbell diagram, with the unstable ranges from Hill's method (red)")
+ax1.legend(loc="upper left")
+ax2.semilogy(speeds, np.maximum(rates, 1e-6), color="tab:red")
+ax2.set_ylabel("growth rate (floor 1e-6), 1/s")
+ax2.set_xlabel("shaft speed, rad/s")
+fig.tight_layout()"""),
+    ("md", """\
+The zones sit where the `2 Omega` stiffness meets the rotor's frequencies: at the critical
+speeds (`Omega` equal to a natural frequency, the principal zones of the rotating-frame
+split), and at combination speeds `Omega = (w_j + w_k) / 2` of two modes, such as
+`(116 + 743) / 2 = 430` rad/s.  The Campbell diagram shows the frequencies but not the
+zones: the time-invariant model of the same rotor (round shaft) is stable at every speed of
+the sweep, as the last line printed above says."""),
+]
+
+
 NOTEBOOKS = {
     "hill_vs_time_domain.ipynb": HILL_VS_TIME_DOMAIN,
     "paper_walkthrough.ipynb": PAPER_WALKTHROUGH,
     "resonance_tables.ipynb": RESONANCE_TABLES,
+    "ross_asymmetric_shaft.ipynb": ROSS_ASYMMETRIC_SHAFT,
 }
 
 

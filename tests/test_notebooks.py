@@ -33,8 +33,8 @@ BUILDER = _builder()
 NAMES = sorted(BUILDER.NOTEBOOKS)
 
 
-def test_three_notebooks_are_committed():
-    assert len(NAMES) == 3
+def test_four_notebooks_are_committed():
+    assert len(NAMES) == 4
     assert sorted(p.name for p in NOTEBOOKS.glob("*.ipynb")) == NAMES
 
 

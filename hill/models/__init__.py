@@ -13,15 +13,18 @@ that charts and tracers evaluate: :func:`driveline_factory` /
 :class:`ShaftElement`, :class:`Disk`, :class:`Bearing`; :func:`jeffcott`)
 with asymmetric shaft sections, and :mod:`hill.models.periodic_terms` the
 periodic building blocks (:func:`rotating_term`, :func:`periodic_support`,
-:func:`assemble`); see ``docs/rotors.md``.
+:func:`assemble`); see ``docs/rotors.md``.  :func:`from_ross` takes a
+rotor assembled by ROSS (optional dependency, never imported here).
 """
 
 from .driveline import FORCE_NAMES, MATRIX_NAMES, N_DOF, Driveline, ValidityWarning
 from .factories import DRIVELINE_PARAMETERS, DrivelineFactory, MathieuFactory, TwoDofFactory, driveline_factory
 from .periodic_terms import PeriodicTerm, assemble, periodic_support, rotating_term
 from .rotor import Bearing, Disk, Rotor, ShaftElement, jeffcott, rotating_frame_matrix
+from .ross import from_ross, ross_asymmetric_section, ross_coordinates
 
 __all__ = ["Driveline", "ValidityWarning", "MATRIX_NAMES", "FORCE_NAMES", "N_DOF", "DrivelineFactory",
            "driveline_factory", "MathieuFactory", "TwoDofFactory", "DRIVELINE_PARAMETERS",
            "PeriodicTerm", "assemble", "periodic_support", "rotating_term",
-           "Rotor", "ShaftElement", "Disk", "Bearing", "jeffcott", "rotating_frame_matrix"]
+           "Rotor", "ShaftElement", "Disk", "Bearing", "jeffcott", "rotating_frame_matrix",
+           "from_ross", "ross_asymmetric_section", "ross_coordinates"]
