@@ -304,3 +304,49 @@ def test_library_calls_print_nothing_by_default(capsys):
     stability_chart(Slow(), ("q", np.linspace(0.5, 2, 8)), ("a", np.linspace(-1, 2, 6)), executor=SerialExecutor())
     out, err = capsys.readouterr()
     assert out == "" and err == ""
+
+
+@pytest.fixture(scope="module")
+def fig4d_trace():
+    from hill.models import driveline_factory
+
+    fac = driveline_factory(c_d=0.004)
+    return fac, hill.trace_boundaries(fac, (0.05, 4.0), (0.0, 10.0))
+
+
+def test_fig4d_classified_like_an_independent_grid(fig4d_trace):
+    # The default call on the whole Fig. 4(d) chart against an 80 x 21 grid of
+    # full analyses.  What this guards: the whirl band above f0 = 2 (the two
+    # bending planes' nearly degenerate pairs, whose curves run within ~1e-6
+    # of each other and must count as one boundary; the band's top must be
+    # traced, not taken as inside the other plane's zone) and the zones the
+    # scan misses (hints).  Each of those failures misclassified 1.5-3% of a
+    # 400 x 100 grid; the remaining 0.5% lie at the theta = pi ends
+    # (docs/charts.md), so 1% of the cells is the bound here.
+    fac, bl = fig4d_trace
+    xs, ys = np.linspace(0.05, 4.0, 80), np.linspace(0.0, 10.0, 21)
+    grid = stability_chart(fac, ("f0", xs), ("offset_deg", ys))
+    disagree = float((bl.stable_mask(xs, ys) != grid.stable).mean())
+    assert disagree < 0.01, disagree
+    labels = {b.label.split(",")[0] for b in bl}
+    # the paper's Eq. 29 zones of Fig. 4(d), including the narrow ones only the hints find
+    assert {"whirl", "(f_phi+f1)/2", "(f_phi+f2)/2", "(f1+f2)/2", "f_phi", "(f_phi+f1)/4"} <= labels
+
+
+def test_fig4d_points_bracketed_by_the_time_domain(fig4d_trace):
+    # 12 certified traced points (not ends) drawn at random: the monodromy's
+    # growth rate must change sign 2e-6 either side along the polyline's
+    # normal (twice the issue's 1e-6; the growth rate changes by |grad| * 2e-6
+    # >= 2e-9 there on the flattest curves, above the reference's ~1e-12
+    # error).  Uncertified points between certified ones are not claimed to
+    # that accuracy: next to the theta = pi ends they can lie inside the zone
+    # that starts there (docs/charts.md)
+    fac, bl = fig4d_trace
+    pts = [(b, i) for b in bl for i in range(1, len(b.points) - 1) if b.certified[i] and b.errors[i] < 1e-6]
+    rng = np.random.default_rng(5)
+    for k in rng.choice(len(pts), size=12, replace=False):
+        b, i = pts[k]
+        chord = b.points[i + 1] - b.points[i - 1]
+        normal = np.array([-chord[1], chord[0]]) / np.linalg.norm(chord)
+        g = [floquet_ref.analyze(fac(*(b.points[i] + s * 2e-6 * normal)), tol=1e-10).growth_rate for s in (-1, 1)]
+        assert g[0] * g[1] < 0, (b.label, b.points[i], g)
