@@ -90,12 +90,13 @@ def fig4d(args) -> dict:
     print(f"target under 5 s: {_met(wall < 5)}")
     result = {"traced_seconds": wall, "analyses": info["analyses"], "curves": len(traced)}
     if args.check:
-        failed, inconclusive, n = _check_points(factory, traced, args.check)
-        print(f"accuracy: {n} traced points checked by the monodromy (DOP853, rtol 1e-10) "
-              f"+-{POINT_ACCURACY:.0e} along their normal: {failed} not bracketed, {inconclusive} "
-              f"inconclusive (the reference's error does not settle a verdict); target every point: "
-              f"{_met(failed == 0 and inconclusive == 0)}")
-        result.update(check_failed=failed, check_inconclusive=inconclusive)
+        failed, inconclusive, n, n_cert = _check_points(factory, traced, args.check)
+        print(f"accuracy: {n} traced points ({n_cert} certified) checked by the monodromy (DOP853, rtol "
+              f"1e-10) +-{POINT_ACCURACY:.0e} along their normal: not bracketed {failed[0]} certified, "
+              f"{failed[1]} uncertified; {inconclusive} inconclusive (the reference's error does not settle "
+              f"a sign); target every point: {_met(sum(failed) == 0 and inconclusive == 0)}")
+        result.update(check_failed=sum(failed), check_failed_certified=failed[0],
+                      check_inconclusive=inconclusive)
     if args.trace_only:
         return result
     nx, ny = QUICK_GRID if args.quick else FULL_GRID
@@ -135,13 +136,13 @@ def _check_points(factory, traced, k):
     The normal is that of the polyline at the point (its neighbours' chord,
     turned); the verdict is the sign of the reference's growth rate, and a
     point is inconclusive where the reference's own error estimate does not
-    settle either sign.  Returns ``(not bracketed,
-    inconclusive, checked)``.
+    settle either sign.  Returns ``((not bracketed certified, not
+    bracketed uncertified), inconclusive, checked, certified among them)``.
     """
     pts = [(b, i) for b in traced for i in range(1, len(b.points) - 1)]
     rng = np.random.default_rng(0)
     pick = [pts[i] for i in rng.choice(len(pts), size=min(k, len(pts)), replace=False)]
-    failed = inconclusive = 0
+    failed, inconclusive = [0, 0], 0
     for b, i in pick:
         chord = b.points[i + 1] - b.points[i - 1]
         normal = np.array([-chord[1], chord[0]]) / np.linalg.norm(chord)
@@ -157,8 +158,8 @@ def _check_points(factory, traced, k):
         if not sure:
             inconclusive += 1
         elif verdicts[0] == verdicts[1]:
-            failed += 1
-    return failed, inconclusive, len(pick)
+            failed[0 if b.certified[i] else 1] += 1
+    return tuple(failed), inconclusive, len(pick), sum(1 for b, i in pick if b.certified[i])
 
 
 def mathieu() -> dict:
