@@ -37,6 +37,14 @@ MASS_SAMPLES_PER_HARMONIC = 8
 #: ... up to this many samples.
 MASS_MAX_SAMPLES = 1 << 16
 
+#: Mass coefficients already certified (the condition over a period does not
+#: depend on omega: a chart over speed builds the same M(t) again and again),
+#: oldest first, at most this many.
+_CERTIFIED_MASSES: dict = {}
+_CERTIFIED_MASSES_MAX = 512
+#: Only masses this small are remembered (the driveline's are 3.9 kB).
+_CERTIFIED_MASS_BYTES = 1 << 16
+
 
 def _as_matrix(value, name: str, key) -> np.ndarray:
     try:
@@ -275,10 +283,24 @@ class PeriodicSystem:
         ``MASS_MAX_SAMPLES``; a mass that stays undecided is refused as
         possibly singular.  (A check of the condition number at the samples
         alone misses a mass singular between them, and a 1 x 1 mass always
-        has condition 1.)
+        has condition 1.)  The bounds do not depend on ``omega`` (``L dt``
+        does not), so small masses certified once are remembered by their
+        coefficients: a chart over speed builds the same ``M(t)`` again.
         """
         Mc = self.coefficients["M"]
         H = (Mc.shape[0] - 1) // 2
+        small = Mc.nbytes <= _CERTIFIED_MASS_BYTES
+        key = (Mc.shape, Mc.tobytes()) if small else None
+        if small and key in _CERTIFIED_MASSES:  # the same M(t) certified before
+            return
+        self._check_mass_samples(Mc, H)
+        if small:
+            if len(_CERTIFIED_MASSES) >= _CERTIFIED_MASSES_MAX:
+                _CERTIFIED_MASSES.pop(next(iter(_CERTIFIED_MASSES)))
+            _CERTIFIED_MASSES[key] = True
+
+    def _check_mass_samples(self, Mc: np.ndarray, H: int) -> None:
+        """The check itself: the one-SVD mean bound, else the doubling samples."""
         if H and self._mass_certified_by_mean(Mc):
             return
         h = np.arange(-H, H + 1)

@@ -271,3 +271,14 @@ def test_two_dof_is_stable_between_the_zones(omega):
     assert min(abs(omega - w) for w in zones) > 0.1
     h = _verdicts(f(omega, 0.05))
     assert h.stable and h.growth_rate < -5e-3
+
+
+def test_shipped_factories_satisfy_the_protocol():
+    from hill.models import MathieuFactory, TwoDofFactory, driveline_factory
+    from hill.trace import Factory
+
+    for fac in (MathieuFactory(), TwoDofFactory(), driveline_factory(c_d=0.004)):
+        assert isinstance(fac, Factory)
+        assert len(fac.axes) == 2 and isinstance(fac.fixed, dict)
+    assert callable(TwoDofFactory().hints) and callable(driveline_factory().label)
+    assert not isinstance(3.0, Factory)

@@ -115,3 +115,14 @@ def test_mass_mean_bound_is_sufficient_and_falls_back_to_sampling():
     with pytest.raises(ValueError, match="singular"):
         hill.PeriodicSystem.from_fourier(1.0, M={0: np.eye(2), 1: (np.diag([1.0, 0.5]), np.zeros((2, 2)))},
                                          K=np.eye(2))
+
+
+def test_remembered_mass_certificate_is_for_that_mass_only():
+    # a certified mass is remembered; a singular one differing from it in one
+    # entry must still be refused (the key is the coefficients themselves)
+    ok = {0: np.eye(2), 1: (np.diag([0.5, 0.2]), np.zeros((2, 2)))}
+    hill.PeriodicSystem.from_fourier(1.0, M=ok, K=np.eye(2))
+    hill.PeriodicSystem.from_fourier(3.0, M=ok, K=np.eye(2))  # same M(t), other omega
+    bad = {0: np.eye(2), 1: (np.diag([0.5, 1.0]), np.zeros((2, 2)))}
+    with pytest.raises(ValueError, match="singular"):
+        hill.PeriodicSystem.from_fourier(1.0, M=bad, K=np.eye(2))

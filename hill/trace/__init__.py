@@ -2,7 +2,7 @@
 
 :func:`trace_boundaries` is the entry point and :class:`TraceSettings` what
 a user may tune; :class:`Boundary` and :class:`BoundaryList` are the
-results.  Inside: :mod:`.operator` holds the truncated Hill operator
+results; :class:`Factory` is the protocol of the families it traces.  Inside: :mod:`.operator` holds the truncated Hill operator
 ``T(lam)`` (block-banded, factorised in band storage) and its bordered
 solve, whose scalar vanishes exactly where a Floquet multiplier sits on the
 unit circle; :mod:`.curve` follows that zero set by predictor-corrector
@@ -12,7 +12,8 @@ certification, cut at corners); :mod:`.results` the result types and the
 point classifier.
 """
 
+from .factory import Factory
 from .results import Boundary, BoundaryList, crossings_parity_mask
 from .tracer import TraceSettings, trace_boundaries
 
-__all__ = ["Boundary", "BoundaryList", "TraceSettings", "crossings_parity_mask", "trace_boundaries"]
+__all__ = ["Boundary", "BoundaryList", "Factory", "TraceSettings", "crossings_parity_mask", "trace_boundaries"]
