@@ -153,21 +153,8 @@ class DrivelineFactory:
         values = dict(self.settings)
         values[self.x] = float(x)
         values[self.y] = float(y)
-        d = self.driveline
-        changes: dict[str, float] = misalignment_angles(values)
-        if "c_d" in values:
-            changes["c_d"] = values["c_d"]
-        if "r_d" in values:
-            changes["c_d"] = values["r_d"] * d.xi_v
-        with warnings.catch_warnings():
-            # the paper itself plots tau = tau_max (Figs. 8d, 9d), the edge of
-            # the model's validity range; the chart records tau_frac instead
-            warnings.simplefilter("ignore", ValidityWarning)
-            if changes:
-                d = d.replace(**changes)
-            if "tau_frac" in values:
-                d = d.replace(tau=values["tau_frac"] * d.tau_max)
-        return d, values["f0"]
+        f0 = values.pop("f0")
+        return _changed_model(self.driveline, tuple(sorted(values.items()))), f0
 
     def __call__(self, x: float, y: float) -> PeriodicSystem:
         """The periodic system (Eq. 18b) at ``(x, y)``."""
@@ -287,6 +274,32 @@ class DrivelineFactory:
         out["x"], out["y"] = self.x, self.y
         out["tau_max"] = self.driveline.tau_max
         return out
+
+
+@functools.lru_cache(maxsize=16)
+def _changed_model(driveline, values: tuple):
+    """The base model with the factory's parameters ``values`` (no ``f0``) applied, kept.
+
+    A chart point and its neighbours at the same misalignment (a tracer's
+    differences along the speed axis) share one model and its cached
+    coefficient groups.
+    """
+    values = dict(values)
+    d = driveline
+    changes: dict[str, float] = misalignment_angles(values)
+    if "c_d" in values:
+        changes["c_d"] = values["c_d"]
+    if "r_d" in values:
+        changes["c_d"] = values["r_d"] * d.xi_v
+    with warnings.catch_warnings():
+        # the paper itself plots tau = tau_max (Figs. 8d, 9d), the edge of
+        # the model's validity range; the chart records tau_frac instead
+        warnings.simplefilter("ignore", ValidityWarning)
+        if changes:
+            d = d.replace(**changes)
+        if "tau_frac" in values:
+            d = d.replace(tau=values["tau_frac"] * d.tau_max)
+    return d
 
 
 @functools.lru_cache(maxsize=64)
