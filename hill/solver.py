@@ -51,6 +51,13 @@ TARGET_MARGIN = 0.1
 #: by 3e-12, and this estimate gives 1.2e-11.
 ROUNDING_FACTOR = 1.0
 
+#: Floor of the rounding estimate: this many machine epsilons times the
+#: exponent's own magnitude, the rounding any two computations of a fast
+#: mode differ by whatever its condition.  Measured on a 52-DOF beam rotor
+#: (|lam| up to 4e4): the dense and sparse structured exponents differed by
+#: 5.2e-11 = 6 eps |lam|, where eps |P| kappa gave 2.4e-11.
+MAGNITUDE_ROUNDING = 16.0
+
 #: The first-order correction is used only while it is below this fraction
 #: of the distance to the nearest other eigenvalue of the truncation; past
 #: that (near a Jordan block) the perturbation series is not valid.
@@ -304,7 +311,8 @@ def _structured_eigenpairs(system, N, start, chain, tol=0.0):
         dlam = chain.truncation_correction(raw, Q, Z, denom, N)
     dlam[~np.isfinite(dlam)] = np.inf
     remainder = np.concatenate([sol.remainder, sol.remainder[partner]])
-    return raw, V, W, energy, centroid, gap, "centroid-window", "structured", dlam, remainder, denom
+    label = "structured-sparse" if isinstance(chain, SparseChain) else "structured"
+    return raw, V, W, energy, centroid, gap, "centroid-window", label, dlam, remainder, denom
 
 
 def _with_partners(sol, partner, *fields):
@@ -458,6 +466,8 @@ def _finish(system, N, raw, V, W, energy, centroid, gap, rule, solver, dlam=None
     kappa = eigenvalue_conditions(system, N, V, W, denom)
     with np.errstate(invalid="ignore", over="ignore"):
         rounding = np.minimum(ROUNDING_FACTOR * eps * scale * kappa, np.sqrt(eps) * scale)
+        # at least the rounding of the exponent's own magnitude (fast modes)
+        rounding = np.maximum(rounding, MAGNITUDE_ROUNDING * eps * np.abs(raw))
     if remainder is not None:
         rounding = rounding + remainder  # what the structured solver's last Newton step left
     # first-order perturbation holds while the correction is small next to
