@@ -20,6 +20,8 @@ from dataclasses import dataclass
 from functools import cached_property
 from typing import Mapping
 
+import math
+
 import numpy as np
 
 __all__ = ["PeriodicSystem", "companion_matrix"]
@@ -330,7 +332,11 @@ class PeriodicSystem:
                     f"value is only bounded below by {lower:.3g} (largest {upper:.3g}); "
                     f"condition not certified below {MAX_MASS_CONDITION:.0e}"
                 )
-            samples *= 2
+            # next: enough samples for a slack of half the smallest singular value seen
+            # (at least double, a power of two, at most MASS_MAX_SAMPLES)
+            need = 0.5 * L * self.period / (0.5 * smin.min()) if smin.min() > 0 else math.inf
+            grow = 2 ** max(1, math.ceil(math.log2(need / samples))) if math.isfinite(need) else 2
+            samples = min(MASS_MAX_SAMPLES, samples * grow)
 
     @staticmethod
     def _mass_certified_by_mean(Mc: np.ndarray) -> bool:
