@@ -65,22 +65,39 @@ class Probe:
         workers : int
             How many runs to cut the points into.
         """
+        self.collect(self.submit(points, executor, workers))
+
+    def submit(self, points, executor=None, workers: int = 1) -> list:
+        """Start the analyses of :meth:`prefetch` on the executor and return at once.
+
+        Returns a handle for :meth:`collect`, which keeps the results (in the
+        order submitted, so that what is kept, and so every later warm
+        start, does not depend on which analysis finishes first).  Without
+        an executor the points are left to :meth:`collect`.
+        """
         todo = list(dict.fromkeys((float(x), float(y)) for x, y in points if (float(x), float(y)) not in self._memo))
         if executor is None or workers <= 1 or len(todo) < 2:
-            for key in todo:
-                self(*key)
-            return
+            return [(todo, None)]
         runs = np.array_split(np.arange(len(todo)), min(workers, len(todo)))
         parent = os.getpid()
-        futures = []
+        handle = []
         for run in runs:
             pts = [todo[i] for i in run]
             guess = self._starts.options(self.options, pts[0]).get("guess")
-            futures.append((pts, executor.submit(_run_chain, self.factory, pts, guess, self.method, self.tol,
-                                                 self.options, parent)))
-        for pts, future in futures:
+            handle.append((pts, executor.submit(_run_chain, self.factory, pts, guess, self.method, self.tol,
+                                                self.options, parent)))
+        return handle
+
+    def collect(self, handle) -> None:
+        """Wait for the analyses of a :meth:`submit` handle and keep their results."""
+        for pts, future in handle:
+            if future is None:
+                for key in pts:
+                    self(*key)
+                continue
             for key, (_, reason, result) in zip(pts, future.result()):
-                self._keep(key, reason, result)
+                if key not in self._memo:
+                    self._keep(key, reason, result)
 
     def _keep(self, key, reason, result) -> None:
         self.evaluations += 1

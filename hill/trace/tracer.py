@@ -329,8 +329,10 @@ class _Tracer:
                 unstable = others[others.real > STABILITY_TOL * omega]
                 # a partner within PARTNER omega of the traced exponent is the same mode in
                 # the other bending plane (nearly degenerate): its gradient is the traced one's
-                partner = (_wrapped(unstable, complex(target), omega) <= PARTNER * omega) | (
-                    _wrapped(unstable, np.conj(target), omega) <= PARTNER * omega)
+                # (complex crossings only: two real exponents near +-1 are the pair that
+                # splits on the real axis, where the other one is simply unstable)
+                partner = ((_wrapped(unstable, complex(target), omega) <= PARTNER * omega) | (
+                    _wrapped(unstable, np.conj(target), omega) <= PARTNER * omega)) & (eq.kind == "complex")
                 excess = float(np.max(unstable.real, initial=-math.inf)) - STABILITY_TOL * omega
                 if unstable.size and not (partner.all() and math.isfinite(slope) and slope > 0
                                           and excess / slope <= reach):
@@ -374,9 +376,19 @@ class _Tracer:
         return (COVERED, math.nan) if not verdicts[0] else (UNVERIFIED, math.nan)
 
     def certify(self, eq, verts):
+        """Certify a traced curve's vertices (see :meth:`status`), blocking."""
+        self.certify_finish(eq, verts, self.certify_submit(verts))
+
+    def certify_submit(self, verts):
+        """Start the full analyses at every ``certify_every``-th vertex and the last; a handle."""
         k = int(self.settings.certify_every)
         idx = sorted(set(range(0, len(verts), k)) | {len(verts) - 1})
-        self.analyse_many([verts[i].w for i in idx])
+        return idx, self.probe.submit([self.point(verts[i].w) for i in idx], self.executor, self.workers)
+
+    def certify_finish(self, eq, verts, handle):
+        """Statuses from the submitted analyses, then the vertices between disagreeing ones and the corners."""
+        idx, pending = handle
+        self.probe.collect(pending)
         for i in idx:
             self.status(eq, verts[i])
         # wherever two certified neighbours disagree, certify every vertex between
@@ -600,48 +612,67 @@ def _trace_seeds(tracer, seeds, lines, traced, progress, t_start) -> int:
 
     ``lines`` holds two lists of unit-square polylines: ``"all"`` (whole
     traced curves, for seeds that converge onto one already traced) and
-    ``"bounding"`` (their pieces that bound the unstable set, which alone
-    explain a change of verdict on a scan edge: a curve inside another zone
-    does not).
+    ``"bounding"`` (pieces that bound the unstable set, with their curve:
+    only these explain a change of verdict on a scan edge, a curve inside
+    another zone does not).
+
+    The seeds are worked in passes.  Within a pass each traced curve's
+    certifying analyses run on the executor while the next curves are
+    traced; a seed whose edge a curve of the same pass crosses waits for the
+    next pass, when that curve is certified and its bounding pieces known.
+    Every decision depends on the order of the seeds only, never on which
+    analysis finishes first.
     """
     lost_seeds = 0
     queue = list(seeds)
     while queue:
-        item = queue.pop(0)
-        if isinstance(item, tuple):
-            wa, wb, axis = item
-            bounding = [line for line, _ in lines["bounding"]]
-            if bounding and _crossing_count(np.array([wa]), np.array([wb]), bounding)[0] % 2 == 1:
-                continue  # the verdict change on this edge is explained by a traced curve
-            v0 = tracer.seed(wa, wb, axis)
-            if v0 is None:
-                lost_seeds += 1
-                continue
-        else:
-            v0 = item  # a real curve started where a complex branch met the real axis
-        eq0 = v0.data["eq"]
-        if any(_distance_to_polyline(v0.w[None, :2], line)[0] < DUPLICATE and _same_curve(curve, v0, eq0.kind)
-               for line, curve in zip(lines["all"], traced)):
-            continue  # the seed converged onto a curve already traced
-        eq, verts, ends = tracer.trace(v0)
-        lines["all"].append(_extend_ends(np.array([v.w[:2] for v in verts])))
-        tracer.certify(eq, verts)
-        # where the new curve runs on a bounding curve traced before (two degenerate
-        # exponents crossing together), that stretch is one boundary, counted once
-        poly = np.array([v.w[:2] for v in verts])
-        for line, curve in lines["bounding"]:
-            close = _distance_to_polyline(poly, line) < SHARED
-            for v in (verts[i] for i in np.flatnonzero(close)):
-                if not v.data.get("shared") and _same_side(curve, v):
-                    v.data["shared"] = True
-        pieces, _ = _pieces(verts, ends)
-        curve = (eq, verts, ends)
-        lines["bounding"] += [(_extend_ends(np.array([verts[i].w[:2] for i in idx])), curve) for idx, _ in pieces]
-        traced.append(curve)
-        queue[:0] = tracer.switch(eq, verts, ends)
-        if progress:
-            sys.stderr.write(f"trace: {len(verts)} points ({eq.kind}), ends {ends}, "
-                             f"{time.perf_counter() - t_start:.1f} s\n")
+        pending, deferred = [], []
+        for item in queue:
+            if isinstance(item, tuple):
+                wa, wb, axis = item
+                edge = (np.array([wa]), np.array([wb]))
+                bounding = [line for line, _ in lines["bounding"]]
+                if bounding and _crossing_count(*edge, bounding)[0] % 2 == 1:
+                    continue  # the verdict change on this edge is explained by a traced curve
+                fresh = [lines["all"][traced.index(curve)] for curve, _ in pending]
+                if fresh and _crossing_count(*edge, fresh)[0] > 0:
+                    deferred.append(item)  # decided once this pass's curves are certified
+                    continue
+                v0 = tracer.seed(wa, wb, axis)
+                if v0 is None:
+                    lost_seeds += 1
+                    continue
+            else:
+                v0 = item  # a real curve started where a complex branch met the real axis
+            eq0 = v0.data["eq"]
+            if any(_distance_to_polyline(v0.w[None, :2], line)[0] < DUPLICATE and _same_curve(curve, v0, eq0.kind)
+                   for line, curve in zip(lines["all"], traced)):
+                continue  # the seed converged onto a curve already traced
+            eq, verts, ends = tracer.trace(v0)
+            curve = (eq, verts, ends)
+            lines["all"].append(_extend_ends(np.array([v.w[:2] for v in verts])))
+            traced.append(curve)
+            pending.append((curve, tracer.certify_submit(verts)))
+            if progress:
+                sys.stderr.write(f"trace: {len(verts)} points ({eq.kind}), ends {ends}, "
+                                 f"{time.perf_counter() - t_start:.1f} s\n")
+        switched = []
+        for curve, handle in pending:
+            eq, verts, ends = curve
+            tracer.certify_finish(eq, verts, handle)
+            # where the curve runs on a bounding curve traced before (two degenerate
+            # exponents crossing together), that stretch is one boundary, counted once
+            poly = np.array([v.w[:2] for v in verts])
+            for line, other in lines["bounding"]:
+                close = _distance_to_polyline(poly, line) < SHARED
+                for v in (verts[i] for i in np.flatnonzero(close)):
+                    if not v.data.get("shared") and _same_side(other, v):
+                        v.data["shared"] = True
+            pieces, _ = _pieces(verts, ends)
+            lines["bounding"] += [(_extend_ends(np.array([verts[i].w[:2] for i in idx])), curve)
+                                  for idx, _ in pieces]
+            switched += tracer.switch(eq, verts, ends)
+        queue = switched + deferred
     return lost_seeds
 
 
