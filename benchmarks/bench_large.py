@@ -8,8 +8,8 @@ frame is constant, so every result is checked against the exact multipliers
 ``-exp(mu T)``.
 
 Each case runs in a fresh interpreter, so that its peak memory (the
-process's maximum resident set, ``resource.getrusage``, and numpy's peak
-allocation by ``tracemalloc``) is its own.  Timings are wall-clock seconds
+process's maximum resident set, ``resource.getrusage``, about 90 MB of it
+the interpreter with numpy and scipy) is its own.  Timings are wall-clock seconds
 of one ``hill.analyze`` call at tol 1e-8; read the ratios of one run (a
 2-core machine with other work running).  Run:
 
@@ -38,7 +38,6 @@ TARGET_SELECT_SECONDS = 1.0
 def _case(kind: str, n_elements: int) -> dict:
     """One measurement, in this (fresh) process."""
     import resource
-    import tracemalloc
     import warnings
 
     import numpy as np
@@ -50,19 +49,16 @@ def _case(kind: str, n_elements: int) -> dict:
                           bearings=[Bearing(0, 200.0, 0.5), Bearing(n_elements, 200.0, 0.5)])
     system = rotor.system(SPEED)
     kwargs = {"dense": dict(solver="dense"), "all": {}, "select": dict(select=SELECT)}[kind]
-    tracemalloc.start()
     t0 = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", hill.ConvergenceWarning)  # reported as "converged" below
         r = hill.analyze(system, tol=TOL, **kwargs)
     seconds = time.perf_counter() - t0
-    _, traced = tracemalloc.get_traced_memory()
-    tracemalloc.stop()
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
-    exact = -np.exp(np.linalg.eigvals(rotor.rotating_frame_matrix(SPEED)) * np.pi / SPEED)
+    exact = -np.exp(rotor.rotating_frame_exponents(SPEED) * np.pi / SPEED)
     # each multiplier's distance to the nearest exact one (a subset for select)
     err = float(np.abs(r.multipliers[:, None] - exact[None, :]).min(axis=1).max())
-    return {"kind": kind, "dof": system.n, "seconds": seconds, "rss": rss, "traced": traced, "count": int(r.exponents.size),
+    return {"kind": kind, "dof": system.n, "seconds": seconds, "rss": rss, "count": int(r.exponents.size),
             "error": err, "estimate": r.error_estimate, "converged": r.converged, "harmonics": r.harmonics,
             "solvers": r.info["eigensolvers"], "multipliers": [[z.real, z.imag] for z in r.multipliers]}
 
@@ -96,33 +92,37 @@ def main(argv) -> int:
             row["dense"] = _run("dense", ne)
         rows.append(row)
     mb = 2.0**20
+    import os
+
+    load = os.getloadavg()[0]
     print(f"Chain rotor with an asymmetric shaft, tol {TOL:g}, speed {SPEED:g} (omega = {2 * SPEED:g}); "
-          "one hill.analyze call per cell, each in a fresh process")
+          f"one hill.analyze call per cell, each in a fresh process; load average {load:.1f} at the start "
+          f"on {os.cpu_count()} cores")
     print()
-    print("| DOF | N | dense: s | dense: peak RSS / traced MB | structured, all: s | peak RSS / traced MB | "
+    print("| DOF | N | dense: s | dense: peak RSS MB | structured, all: s | peak RSS MB | "
           "speed-up | select 20: s | error all / estimate | error vs dense | solvers |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for row in rows:
         a, s, d = row["all"], row["select"], row.get("dense")
-        dense = (f"{d['seconds']:.2f}", f"{d['rss'] / mb:.0f} / {d['traced'] / mb:.0f}") if d else ("-", "-")
+        dense = (f"{d['seconds']:.2f}", f"{d['rss'] / mb:.0f}") if d else ("-", "-")
         ratio = f"{d['seconds'] / a['seconds']:.1f}x" if d else "-"
         agree = f"{_dense_agreement(a, d):.1e}" if d else "-"
         print(f"| {a['dof']} | {a['harmonics']} | {dense[0]} | {dense[1]} | {a['seconds']:.2f} | "
-              f"{a['rss'] / mb:.0f} / {a['traced'] / mb:.0f} | {ratio} | {s['seconds']:.2f} | "
+              f"{a['rss'] / mb:.0f} | {ratio} | {s['seconds']:.2f} | "
               f"{a['error']:.1e} / {a['estimate']:.1e} | {agree} | {'+'.join(a['solvers'])} |")
     first, last = rows[0], rows[-1]
     print()
-    print("Cost growth from 20 to 200 DOF (time ratio, peak traced memory ratio):")
+    print("Cost growth from 20 to 200 DOF (ratios of time and of peak resident memory):")
     for kind in ("dense", "all", "select"):
         if kind in first and kind in last:
             print(f"  {kind:7s} time x{last[kind]['seconds'] / first[kind]['seconds']:.0f}, "
-                  f"memory x{last[kind]['traced'] / max(first[kind]['traced'], 1):.0f}")
+                  f"memory x{last[kind]['rss'] / first[kind]['rss']:.1f}")
     a, s = last["all"], last["select"]
     print()
     print("Targets at 200 DOF:")
     print(f"  all {a['count']} exponents to tol {TOL:g} in {a['seconds']:.2f} s (< {TARGET_ALL_SECONDS:g} s), "
           f"converged={a['converged']}: {'met' if a['seconds'] < TARGET_ALL_SECONDS and a['converged'] else 'NOT met'}")
-    print(f"  peak memory {a['rss'] / mb:.0f} MB resident, {a['traced'] / mb:.0f} MB numpy (< 1024 MB): "
+    print(f"  peak memory {a['rss'] / mb:.0f} MB resident (< 1024 MB): "
           f"{'met' if a['rss'] < TARGET_ALL_BYTES else 'NOT met'}")
     print(f"  the 20 least-damped in {s['seconds']:.2f} s (< {TARGET_SELECT_SECONDS:g} s), converged={s['converged']}: "
           f"{'met' if s['seconds'] < TARGET_SELECT_SECONDS and s['converged'] else 'NOT met'}")

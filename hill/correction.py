@@ -129,7 +129,7 @@ def pencil_denominators(system, N, V, W):
     BV = np.zeros_like(V)
     for h in range(-H, H + 1):
         lo, hi = max(-N, -N + h), min(N, N + h)
-        if lo <= hi:
+        if lo <= hi and np.any(Bf[h + H]):  # a constant mass has only h = 0
             BV[lo + N : hi + N + 1] += Bf[h + H] @ V[lo - h + N : hi - h + N + 1]
     return np.sum(W.conj() * BV, axis=(0, 1))
 

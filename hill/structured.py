@@ -528,8 +528,12 @@ def _first_order_vectors(chain: Chain, N: int, lam, Q, Z):
         if lo > hi:
             continue
         sl, sh = slice(lo + N, hi + N + 1), slice(lo + h + N, hi + h + N + 1)
-        cz[sl] += Cf[h + 1].conj().T @ Z[sh]
-        mz[sl] += Mf[h + 1].conj().T @ Z[sh]
+        # harmonics that are exactly zero (a constant M or C) are skipped:
+        # at 200 coordinates these products were a tenth of the solve
+        if np.any(Cf[h + 1]):
+            cz[sl] += Cf[h + 1].conj().T @ Z[sh]
+        if np.any(Mf[h + 1]):
+            mz[sl] += Mf[h + 1].conj().T @ Z[sh]
     wq = cz + mu.conj()[:, None, :] * mz
     wv = Z
     if system.mass_is_constant:

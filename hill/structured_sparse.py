@@ -91,7 +91,6 @@ class SparseChain:
         self.n = system.n
         #: coefficient X_h as sparse matrices, h = -1, 0, 1
         self._coef = {name: [sp.csr_matrix(X) for X in system.fourier(name, 1)] for name in ("M", "C", "K")}
-        self._dense = {name: system.fourier(name, 1) for name in ("M", "C", "K")}
         self._levels: dict = {}
 
     @staticmethod
@@ -236,10 +235,10 @@ class SparseChain:
         return lam, y, z, ok and np.isfinite(lam), rem, it
 
     # ------------------------------------------------------------ correction
-    def _block(self, mu, h):
-        """``T_h(mu) = mu^2 M_h + mu C_h + K_h`` (dense, n x n)."""
-        M, C, K = (self._dense[x][h + 1] for x in ("M", "C", "K"))
-        return (mu * mu) * M + mu * C + K
+    def _apply_block(self, mu, h, q):
+        """``T_h(mu) q = mu^2 M_h q + mu C_h q + K_h q`` with the sparse coefficients."""
+        M, C, K = (self._coef[x][h + 1] for x in ("M", "C", "K"))
+        return (mu * mu) * (M @ q) + mu * (C @ q) + K @ q
 
     def _centre_lu(self, mu):
         """Sparse LU of ``T_0(mu)``, on the common pattern of ``M_0, C_0, K_0``."""
@@ -283,12 +282,12 @@ class SparseChain:
                 mu_O = l + 1j * self.omega * (N + 1) * side
                 mu_e = l + 1j * self.omega * N * side
                 q_e, z_e = Q[e_idx, :, j], Z[e_idx, :, j]
-                rhs = self._block(mu_e, side) @ q_e
+                rhs = self._apply_block(mu_e, side, q_e)
                 try:
                     q_O = -self._centre_lu(mu_O).solve(rhs)
                 except RuntimeError:
                     total = np.inf
                     break
-                total = total + np.vdot(z_e, self._block(mu_O, -side) @ q_O)
+                total = total + np.vdot(z_e, self._apply_block(mu_O, -side, q_O))
             out[j] = -total / denom[j]
         return out

@@ -34,6 +34,11 @@ __all__ = ["ShaftElement", "Disk", "Bearing", "Rotor", "jeffcott", "rotating_fra
 #: Coordinates per node: x, y, alpha, beta.
 NODE_DOF = 4
 
+#: Newton steps refining each rotating-frame eigenvalue of
+#: :meth:`Rotor.rotating_frame_exponents` (quadratic convergence from LAPACK's
+#: eigenvalues, which are good to about 1e-9 at 100 coordinates).
+REFINE_STEPS = 3
+
 #: A matrix commutes with the shaft rotation (is isotropic) when ``|R X R^T - X|``
 #: at 90 degrees is below this fraction of ``|X|``: assembly rounding only.
 ISOTROPY_TOL = 1e-12
@@ -427,6 +432,57 @@ class Rotor:
         speed = _positive(speed, "speed")
         return rotating_frame_matrix(speed, self.mass(), self.damping() + speed * self.gyroscopic(),
                                      self.stiffness() + self.asymmetric_stiffness(), self.pairs)
+
+    def rotating_frame_exponents(self, speed: float) -> np.ndarray:
+        """Eigenvalues ``mu`` of the rotating-frame system, to rounding: the exact reference.
+
+        The fixed-frame Floquet multipliers over ``T = pi / Omega`` are
+        ``-exp(mu T)``.  Computed from the rotating-frame quadratic
+        eigenproblem in balanced coordinates and refined by Newton's method
+        on it (LAPACK's eigenvalues of the unbalanced first-order matrix are
+        good only to about 1e-9 at 100 coordinates, whose fast modes reach
+        1.5e5).
+
+        Parameters
+        ----------
+        speed : float
+            Shaft speed ``Omega`` (> 0).
+
+        Returns
+        -------
+        ndarray of complex, shape (2n,)
+        """
+        speed = _positive(speed, "speed")
+        M, C = self.mass(), self.damping() + speed * self.gyroscopic()
+        J = _generator(self.n, self.pairs)
+        K = self.stiffness() + self.asymmetric_stiffness()
+        return _refined_eigenvalues(M, C + 2 * speed * M @ J, K - speed**2 * M + speed * C @ J)
+
+
+def _refined_eigenvalues(M, C, K) -> np.ndarray:
+    """Eigenvalues of ``lam^2 M + lam C + K``: balanced companion, then Newton per eigenvalue."""
+    from ..system import companion_matrix
+
+    d = 1.0 / np.sqrt(np.maximum(np.abs(np.diag(K)), np.abs(np.diag(M)) * max(1.0, np.abs(np.diag(K)).max()
+                                                                             / max(np.abs(np.diag(M)).max(), 1e-300))))
+    Mb, Cb, Kb = (X * d[:, None] * d[None, :] for X in (M, C, K))
+    lam, vec = np.linalg.eig(companion_matrix(Mb, Cb, Kb))
+    n = M.shape[0]
+    for i in range(lam.size):
+        m, v = lam[i], vec[:n, i] / np.linalg.norm(vec[:n, i])
+        for _ in range(REFINE_STEPS):
+            try:
+                x = np.linalg.solve(m * m * Mb + m * Cb + Kb, (2 * m * Mb + Cb) @ v)
+            except np.linalg.LinAlgError:
+                break  # singular to rounding: m is an eigenvalue
+            step = -1.0 / np.vdot(v, x)
+            if not np.isfinite(step):
+                break
+            m, v = m + step, x / np.linalg.norm(x)
+            if abs(step) <= 4 * np.finfo(float).eps * abs(m):
+                break
+        lam[i] = m
+    return lam
 
 
 def _generator(n: int, pairs) -> np.ndarray:
