@@ -348,10 +348,13 @@ class _Tracer:
                 v.data["harmonics_short"] = r.harmonics
         if out is None:
             out = self._bracket(v)
-        elif out[0] == CERTIFIED and not out[1] <= BRACKET * float(np.linalg.norm(self.scale)):
+        elif out[0] == CERTIFIED and (not out[1] <= BRACKET * float(np.linalg.norm(self.scale))
+                                      or _near_real_axis(eq, v)):
             # a flat exponent (small gradient, or the Jordan block of an undamped
             # crossing where the gradient is a rounding artefact) gives a loose
-            # bound; the bracket certifies to its half-width when it can
+            # bound, and next to theta = 0 or pi (a complex pair about to meet on
+            # the real axis: a branch point, where the first-order bound does not
+            # hold) none at all; the bracket certifies to its half-width when it can
             tighter = self._bracket(v)
             if tighter[0] != UNVERIFIED:  # certified to the bracket's width, or inside another zone
                 out = tighter
@@ -435,6 +438,14 @@ class _Tracer:
         nv = eq.rebordered(nv, eq.borders_from(nv, borders))
         eq.jacobian(nv)
         return nv
+
+
+def _near_real_axis(eq, v) -> bool:
+    """Whether a complex-crossing vertex has ``theta / omega`` within ``SWITCH_T`` of 0 or 1/2 (mod 1)."""
+    if eq.kind != "complex":
+        return False
+    frac = abs(float(v.w[2]) - round(float(v.w[2])))
+    return frac < SWITCH_T or abs(frac - 0.5) < SWITCH_T
 
 
 def _inside(w, slack: float = 1e-9) -> bool:
