@@ -99,6 +99,13 @@ CORNER_RESOLUTION = 2e-3
 #: has met the real axis: the real curve is started there.
 SWITCH_T = 0.02
 
+#: A complex vertex within this of theta / omega = 0 or 1/2 is next to the
+#: branch point where its pair meets the real axis; its certificate is the
+#: verdict bracket.  The branch point's square root makes the first-order
+#: bound fail within ~(distance in t)^2 of it: 2e-3 in t is ~1e-3 of the
+#: unit square on the driveline's f1 zones, where such a failure was seen.
+BRANCH_T = 2e-3
+
 #: The real curve's point must lie this close (unit square) to where the
 #: complex branch was lost (a few of the smallest steps taken there).
 SWITCH_REACH = 0.02
@@ -441,11 +448,11 @@ class _Tracer:
 
 
 def _near_real_axis(eq, v) -> bool:
-    """Whether a complex-crossing vertex has ``theta / omega`` within ``SWITCH_T`` of 0 or 1/2 (mod 1)."""
+    """Whether a complex-crossing vertex has ``theta / omega`` within ``BRANCH_T`` of 0 or 1/2 (mod 1)."""
     if eq.kind != "complex":
         return False
     frac = abs(float(v.w[2]) - round(float(v.w[2])))
-    return frac < SWITCH_T or abs(frac - 0.5) < SWITCH_T
+    return frac < BRANCH_T or abs(frac - 0.5) < BRANCH_T
 
 
 def _inside(w, slack: float = 1e-9) -> bool:
