@@ -39,6 +39,10 @@ MASS_SAMPLES_PER_HARMONIC = 8
 #: ... up to this many samples.
 MASS_MAX_SAMPLES = 1 << 16
 
+#: The Cholesky floor test certifies condition bounds up to this only (its
+#: ``s^2`` stays 1e4 above the rounding of ``M^H M``); worse goes to the SVDs.
+FLOOR_MAX_CONDITION = 1e6
+
 #: Mass coefficients already certified (the condition over a period does not
 #: depend on omega: a chart over speed builds the same M(t) again and again),
 #: oldest first, at most this many.
@@ -302,8 +306,8 @@ class PeriodicSystem:
             _CERTIFIED_MASSES[key] = True
 
     def _check_mass_samples(self, Mc: np.ndarray, H: int) -> None:
-        """The check itself: the one-SVD mean bound, else the doubling samples."""
-        if H and self._mass_certified_by_mean(Mc):
+        """The check itself: the one-SVD mean bound, a Cholesky-certified floor, else the doubling samples."""
+        if H and (self._mass_certified_by_mean(Mc) or self._mass_certified_by_floor(Mc)):
             return
         h = np.arange(-H, H + 1)
         L = self.omega * float(sum(abs(k) * np.linalg.norm(Mc[k + H], 2) for k in h if k))
@@ -337,6 +341,39 @@ class PeriodicSystem:
             need = 0.5 * L * self.period / (0.5 * smin.min()) if smin.min() > 0 else math.inf
             grow = 2 ** max(1, math.ceil(math.log2(need / samples))) if math.isfinite(need) else 2
             samples = min(MASS_MAX_SAMPLES, samples * grow)
+
+    def _mass_certified_by_floor(self, Mc: np.ndarray) -> bool:
+        """Sufficient test: ``sigma_min(M(t)) >= s / 2`` for all ``t`` from Cholesky factors at samples.
+
+        With ``s`` half the mean's smallest singular value, ``M(t_i)^H
+        M(t_i) - s^2 I`` is Cholesky-factorised at samples of spacing ``dt``
+        chosen so that ``L dt / 2 <= s / 2`` (``L = omega sum |h| |M_h|_2``
+        bounds ``|M'(t)|``): every factorisation succeeding proves
+        ``sigma_min(M(t_i)) > s``, hence ``sigma_min(M(t)) >= s / 2``
+        between the samples, and ``sigma_max(M(t)) <= max |M(t_i)|_F + s /
+        2``.  A factorisation per sample instead of a singular value
+        decomposition; any failure leaves the decision to the sampled SVDs.
+        """
+        H = (Mc.shape[0] - 1) // 2
+        sv = np.linalg.svd(Mc, compute_uv=False)  # every harmonic at once: (2H+1, n)
+        s = 0.5 * float(sv[H, -1])
+        L = self.omega * float(sum(abs(k - H) * sv[k, 0] for k in range(Mc.shape[0])))
+        if not (s > 0 and math.isfinite(L)):
+            return False
+        need = L * self.period / s  # L (T / samples) / 2 <= s / 2
+        samples = max(16, 1 << max(0, math.ceil(math.log2(max(need, 1.0)))))
+        if samples > MASS_MAX_SAMPLES:
+            return False
+        ts = np.arange(samples) * self.period / samples
+        M = _evaluate_many(Mc, self.omega, ts)
+        G = np.conj(np.swapaxes(M, 1, 2)) @ M - (s * s) * np.eye(M.shape[1])
+        try:
+            np.linalg.cholesky(G)
+        except np.linalg.LinAlgError:
+            return False
+        upper = float(np.max(np.linalg.norm(M, axis=(1, 2)))) + 0.5 * s
+        # kept well above rounding: s^2 against eps |M|^2 in forming M^H M
+        return upper / (0.5 * s) <= min(MAX_MASS_CONDITION, FLOOR_MAX_CONDITION)
 
     @staticmethod
     def _mass_certified_by_mean(Mc: np.ndarray) -> bool:

@@ -84,7 +84,7 @@ def test_complex_coefficients_allowed():
 
 
 def test_mass_mean_bound_is_sufficient_and_falls_back_to_sampling():
-    """The one-SVD mass test (Weyl's bound about the mean) never accepts a bad mass.
+    """The one-SVD mass test (Weyl's bound about the mean) and the Cholesky floor never accept a bad mass.
 
     Where it accepts, the condition number on a fine sampling of the period
     must be within the limit; where the modulation is too large for it
@@ -102,7 +102,8 @@ def test_mass_mean_bound_is_sufficient_and_falls_back_to_sampling():
             s = hill.PeriodicSystem.from_fourier(1.0, M={0: M0, 1: (Mc, Ms)}, K=np.eye(4))
         except ValueError:
             continue
-        if PeriodicSystem._mass_certified_by_mean(s.coefficients["M"]):
+        if PeriodicSystem._mass_certified_by_mean(s.coefficients["M"]) or \
+                s._mass_certified_by_floor(s.coefficients["M"]):
             accepted += 1
             sv = np.linalg.svd(_evaluate_many(s.coefficients["M"], 1.0, np.linspace(0, 2 * np.pi, 4001)),
                                compute_uv=False)
@@ -112,6 +113,13 @@ def test_mass_mean_bound_is_sufficient_and_falls_back_to_sampling():
     wide = {0: np.eye(2), 1: (np.diag([0.9, -0.9]), np.zeros((2, 2)))}
     s = hill.PeriodicSystem.from_fourier(1.0, M=wide, K=np.eye(2))
     assert not PeriodicSystem._mass_certified_by_mean(s.coefficients["M"])
+    # the floor needs sigma_min(M(t)) > sigma_min(M_0) / 2 = 0.5 everywhere: not here (0.1) ...
+    assert not s._mass_certified_by_floor(s.coefficients["M"])
+    # ... but here (1 - 0.45 = 0.55), where the Frobenius sum of the mean test is 1.35 > 1
+    nine = {0: np.eye(9), 1: (0.45 * np.diag((-1.0) ** np.arange(9)), np.zeros((9, 9)))}
+    s9 = hill.PeriodicSystem.from_fourier(1.0, M=nine, K=np.eye(9))
+    assert not PeriodicSystem._mass_certified_by_mean(s9.coefficients["M"])
+    assert s9._mass_certified_by_floor(s9.coefficients["M"])
     with pytest.raises(ValueError, match="singular"):
         hill.PeriodicSystem.from_fourier(1.0, M={0: np.eye(2), 1: (np.diag([1.0, 0.5]), np.zeros((2, 2)))},
                                          K=np.eye(2))
