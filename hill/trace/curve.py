@@ -30,7 +30,7 @@ import numpy as np
 
 from .operator import HillOperator, bordered_solve, symmetrize
 
-__all__ = ["BoundaryEquation", "Vertex", "follow", "correct"]
+__all__ = ["BoundaryEquation", "Vertex", "correct", "follow", "follow_branch"]
 
 #: Crossing kinds and the (half, real) structure of their equation.
 KINDS = {"+1": (False, True), "-1": (True, True), "complex": (False, False)}
@@ -52,6 +52,17 @@ class Vertex:
     J: np.ndarray | None = None
     sensitivity: np.ndarray | None = None  # d Re(lam) / d(x, y) in parameter units
     data: dict = field(default_factory=dict)
+
+    def light(self) -> "Vertex":
+        """A copy without its factors and system, and an operator reduced to its harmonic set.
+
+        What is kept (the point, null vectors, Jacobian, sensitivity, and
+        the harmonic layout that :func:`symmetrize` needs) is all that a
+        solved vertex is used for once its curve has been followed; it
+        pickles in a few kilobytes instead of a few hundred.
+        """
+        return Vertex(self.w, self.F, self.g, self.x, self.y, self.lam, None,
+                      None if self.op is None else self.op.layout(), None, self.J, self.sensitivity, dict(self.data))
 
 
 class BoundaryEquation:
@@ -336,6 +347,23 @@ def follow(eq: BoundaryEquation, start: Vertex, borders, direction: int, h0: flo
         h *= 0.5
         if h < settings.min_step:
             return out, "lost"
+
+
+def follow_branch(eq: BoundaryEquation, start: Vertex, borders, direction: int, h0: float,
+                  settings: FollowSettings, parent_pid: int | None = None):
+    """:func:`follow` as a pool task: light vertices back, with the equation's counters.
+
+    Returns ``(vertices, end, factorisations, systems)``.
+    """
+    import os
+
+    if parent_pid is not None and os.getpid() != parent_pid:
+        from ..sweep import limit_blas_threads
+
+        limit_blas_threads(1)
+    eq.evaluations = eq.systems = 0
+    verts, end = follow(eq, start, borders, direction, h0, settings)
+    return [v.light() for v in verts], end, eq.evaluations, eq.systems
 
 
 def _inside(w, slack: float = 1e-9) -> bool:

@@ -156,6 +156,13 @@ class HillOperator:
             total += np.einsum("ja,pab,pjb->", ys[j + h], coef[:, h + H], xs[:, j])
         return complex(total)
 
+    def layout(self) -> "HillOperator":
+        """This operator's harmonic set without its coefficients (for :meth:`reverse` and :meth:`embed`)."""
+        out = object.__new__(HillOperator)
+        out.__dict__.update({k: v for k, v in self.__dict__.items() if k not in ("coef", "system")})
+        out.coef, out.system = None, None
+        return out
+
     def reverse(self, v: np.ndarray) -> np.ndarray:
         """``J v``: the harmonic blocks of ``v`` in reverse order."""
         return v.reshape(-1, self.n)[::-1].reshape(-1)

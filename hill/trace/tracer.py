@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 import sys
 import time
 import warnings
@@ -15,7 +16,7 @@ import numpy as np
 from ..result import STABILITY_TOL
 from .._threads import blas_threads_for
 from ..sweep import CROSSINGS, SerialExecutor, _die_with_parent, check_method, default_workers
-from .curve import BoundaryEquation, FollowSettings, correct, follow
+from .curve import BoundaryEquation, FollowSettings, correct, follow, follow_branch
 from .operator import HillOperator
 from .probe import Probe
 from .results import (Boundary, BoundaryList, _crossing_count, _distance_to_polyline, _extend_ends,
@@ -244,12 +245,35 @@ class _Tracer:
 
     # --------------------------------------------------------------- trace
     def trace(self, v0):
+        """Follow the curve through ``v0`` both ways.
+
+        With an executor the ``-1`` branch runs there while this process
+        follows the ``+1`` one (both start from the same solved seed, so the
+        result does not depend on where each ran); it is dropped if the
+        ``+1`` branch closes the curve.
+        """
         eq = v0.data["eq"]
-        plus, end_plus = follow(eq, v0, v0.data["borders"], +1, 0.2 * self.settings.max_step, self.follow)
+        h0 = 0.2 * self.settings.max_step
+        minus_job = None
+        if self.executor is not None:
+            light = v0.light()
+            light.data.pop("eq", None)
+            minus_job = self.executor.submit(follow_branch, eq, light, v0.data["borders"], -1, h0, self.follow,
+                                             os.getpid())
+        plus, end_plus = follow(eq, v0, v0.data["borders"], +1, h0, self.follow)
+        plus = [v.light() for v in plus]
         if end_plus == "closed":
+            if minus_job is not None:
+                minus_job.cancel()
             verts, ends = [v0] + plus, ("closed", "closed")
         else:
-            minus, end_minus = follow(eq, v0, v0.data["borders"], -1, 0.2 * self.settings.max_step, self.follow)
+            if minus_job is not None:
+                minus, end_minus, factorisations, systems = minus_job.result()
+                self.factorisations += factorisations
+                self.systems += systems
+            else:
+                minus, end_minus = follow(eq, v0, v0.data["borders"], -1, h0, self.follow)
+                minus = [v.light() for v in minus]
             verts, ends = minus[::-1] + [v0] + plus, (end_minus, end_plus)
         self._count(eq)
         return eq, verts, ends
