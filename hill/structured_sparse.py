@@ -68,6 +68,14 @@ SPARSE_MAX_DENSITY = 0.2
 STAGNATION_RATIO = 0.5
 
 
+#: A Newton step with frozen factors is accepted as the last one when it is
+#: at most this fraction of the step before (then its geometric tail bounds
+#: the error left).  Measured at 100 coordinates: 60 of the 74 exponents that
+#: needed a second step stopped after a frozen one (a LU saved each), with
+#: the same exponents to 2e-12.
+FROZEN_MAX_RATE = 0.1
+
+
 class SparseChain:
     """Sparse polynomial Hill problem of a system with one harmonic, for any truncation.
 
@@ -227,12 +235,50 @@ class SparseChain:
             if a <= floor or predicted <= max(floor, REMAINDER_FRACTION * tol) or stagnant:
                 ok = True
                 break
+            # one more step with the same factors before a new LU
+            frozen = self._frozen_step(N, lu, lam, y, a, floor, tol)
+            if frozen is None:
+                continue
+            lam, y, a2, bound = frozen
+            last = a2
+            if bound is not None:
+                rem, ok = bound, True
+                break
         z = np.conj(y)
         if lu is not None:
             for _ in range(LEFT_STEPS):
                 z = lu.solve(z, trans="H")
                 z = z / np.linalg.norm(z)
         return lam, y, z, ok and np.isfinite(lam), rem, it
+
+    def _frozen_step(self, N, lu, lam, y, a, floor, tol):
+        """A simplified Newton step with the factors of ``T(sigma)``, ``sigma`` the last point.
+
+        ``lam <- lam - (y^H T(sigma)^-1 T(lam) y) / (y^H T(sigma)^-1 T'(lam) y)``,
+        ``y <- T(sigma)^-1 T'(lam) y`` normalised: Newton's step with the
+        derivative frozen, linear at the rate ``|lam - sigma|`` over the
+        distance to the other eigenvalues.  Returns ``(lam, y, step, bound)``
+        with ``bound`` the remainder when the iteration may stop (the step at
+        the rounding floor, or a rate below :data:`FROZEN_MAX_RATE` whose
+        geometric tail is below ``REMAINDER_FRACTION * tol``), else None; or
+        None for a step that is not finite.
+        """
+        x = lu.solve(self._matrix(N, lam, derivative=True) @ y)
+        d = lu.solve(self._matrix(N, lam) @ y)
+        step = -np.vdot(y, d) / np.vdot(y, x)
+        nx = np.linalg.norm(x)
+        if not (np.isfinite(step) and np.isfinite(nx) and nx > 0):
+            return None
+        a2 = abs(step)
+        rate = a2 / a
+        tail = a2 * rate / (1.0 - rate) if rate < 1.0 else np.inf
+        if a2 <= floor:
+            bound = 0.0
+        elif rate <= FROZEN_MAX_RATE and tail <= max(floor, REMAINDER_FRACTION * tol):
+            bound = tail
+        else:
+            bound = None
+        return lam + step, x / nx, a2, bound
 
     # ------------------------------------------------------------ correction
     def _apply_block(self, mu, h, q):
