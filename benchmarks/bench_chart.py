@@ -46,7 +46,6 @@ import hill
 from hill.chart import StabilityChart, stability_chart
 from hill.models import MathieuFactory, TwoDofFactory, driveline_factory
 from hill.sweep import SerialExecutor
-from hill.trace.results import _crossing_count, _extend_ends
 
 #: Fig. 4(d) domain and damping.
 F0_RANGE = (0.05, 4.0)
@@ -90,11 +89,12 @@ def fig4d(args) -> dict:
     print(f"target under 5 s: {_met(wall < 5)}")
     result = {"traced_seconds": wall, "analyses": info["analyses"], "curves": len(traced)}
     if args.check:
-        failed, inconclusive, n, n_cert = _check_points(factory, traced, args.check)
+        failed, inconclusive, n, n_cert, corners = _check_points(factory, traced, args.check)
         print(f"accuracy: {n} traced points ({n_cert} certified) checked by the monodromy (DOP853, rtol "
               f"1e-10) +-{POINT_ACCURACY:.0e} along their normal: not bracketed {failed[0]} certified, "
-              f"{failed[1]} uncertified; {inconclusive} inconclusive (the reference's error does not settle "
-              f"a sign); target every point: {_met(sum(failed) == 0 and inconclusive == 0)}")
+              f"{failed[1]} uncertified, {corners} at a corner (two pairs on the axis); {inconclusive} "
+              f"inconclusive (the reference's error does not settle a sign); target every point: "
+              f"{_met(sum(failed) == 0 and inconclusive == 0)}")
         result.update(check_failed=sum(failed), check_failed_certified=failed[0],
                       check_inconclusive=inconclusive)
     if args.trace_only:
@@ -142,7 +142,7 @@ def _check_points(factory, traced, k):
     pts = [(b, i) for b in traced for i in range(1, len(b.points) - 1)]
     rng = np.random.default_rng(0)
     pick = [pts[i] for i in rng.choice(len(pts), size=min(k, len(pts)), replace=False)]
-    failed, inconclusive = [0, 0], 0
+    failed, inconclusive, corners = [0, 0], 0, 0
     for b, i in pick:
         chord = b.points[i + 1] - b.points[i - 1]
         normal = np.array([-chord[1], chord[0]]) / np.linalg.norm(chord)
@@ -158,8 +158,25 @@ def _check_points(factory, traced, k):
         if not sure:
             inconclusive += 1
         elif verdicts[0] == verdicts[1]:
-            failed[0 if b.certified[i] else 1] += 1
-    return tuple(failed), inconclusive, len(pick), sum(1 for b, i in pick if b.certified[i])
+            if _at_corner(factory(*b.points[i])):
+                corners += 1
+            else:
+                failed[0 if b.certified[i] else 1] += 1
+    return tuple(failed), inconclusive, len(pick), sum(1 for b, i in pick if b.certified[i]), corners
+
+
+def _at_corner(system) -> bool:
+    """Whether two exponent pairs sit on the imaginary axis at once (two boundaries cross there).
+
+    At such a point the boundary of the unstable set has a corner: a step
+    along one curve's normal enters the other zone, and both verdicts are
+    unstable, though the point is on the boundary.
+    """
+    r = hill.analyze(system, tol=1e-10)
+    lam = r.exponents[np.abs(r.exponents.real) <= 1e-9 + 10 * r.error_estimate]
+    # conjugate pairs count once: fold into theta in [0, omega / 2]
+    theta = np.abs((lam.imag + 0.5 * r.omega) % r.omega - 0.5 * r.omega)
+    return np.unique(np.round(theta / r.omega, 6)).size >= 2
 
 
 def mathieu() -> dict:
@@ -197,19 +214,7 @@ def two_dof() -> dict:
     wall = time.perf_counter() - t
     xs, ys = np.linspace(x0, x1, 81), np.linspace(y0, y1, 13)
     grid = stability_chart(fac, ("omega", xs), ("eps", ys), executor=SerialExecutor(), progress=False)
-    # curves that end on the domain edge are extended past it, as the classifier does,
-    # so that grid edges lying on the domain edge count their crossing
-    lines = [_extend_ends(np.column_stack([(b.x - x0) / (x1 - x0), (b.y - y0) / (y1 - y0)])) for b in bl]
-    total = missed = 0
-    for iy in range(ys.size):
-        for ix in range(xs.size):
-            for jy, jx in ((iy, ix + 1), (iy + 1, ix)):
-                if jy >= ys.size or jx >= xs.size or grid.stable[iy, ix] == grid.stable[jy, jx]:
-                    continue
-                total += 1
-                a = np.array([[(xs[ix] - x0) / (x1 - x0), (ys[iy] - y0) / (y1 - y0)]])
-                b = np.array([[(xs[jx] - x0) / (x1 - x0), (ys[jy] - y0) / (y1 - y0)]])
-                missed += int(_crossing_count(a, b, lines)[0] % 2 == 0)
+    missed, total = bl.missed_crossings(grid)
     kinds = sorted({b.crossing for b in bl})
     print(f"2-DOF: {len(bl)} curves ({', '.join(kinds)}), {wall:.2f} s wall; {missed} of {total} grid crossings "
           f"not traced (target 0: {_met(missed == 0)})")

@@ -2,7 +2,6 @@
 against the time-domain reference."""
 
 import math
-import warnings
 
 import numpy as np
 import pytest
@@ -14,7 +13,6 @@ from hill.chart import stability_chart
 from hill.trace import TraceSettings, trace_boundaries
 from hill.trace.curve import BoundaryEquation
 from hill.trace.operator import HillOperator, bordered_solve, symmetrize
-from hill.trace.results import _crossing_count, _extend_ends
 from hill.examples import mathieu
 from hill.models import MathieuFactory, TwoDofFactory
 from hill.sweep import SerialExecutor
@@ -146,19 +144,7 @@ def test_two_dof_every_grid_crossing_traced():
     assert {b.crossing for b in bl} >= {"-1", "complex"}  # principal and combination zones
     xs, ys = np.linspace(x0, x1, 81), np.linspace(y0, y1, 13)
     grid = stability_chart(fac, ("omega", xs), ("eps", ys), executor=SerialExecutor(), progress=False)
-    # curves ending on the domain edge are extended past it (as the classifier
-    # does), so that grid edges lying on the domain edge count their crossing
-    lines = [_extend_ends(np.column_stack([(b.x - x0) / (x1 - x0), (b.y - y0) / (y1 - y0)])) for b in bl]
-    missed = total = 0
-    for iy in range(ys.size):
-        for ix in range(xs.size):
-            for jy, jx in ((iy, ix + 1), (iy + 1, ix)):
-                if jy >= ys.size or jx >= xs.size or grid.stable[iy, ix] == grid.stable[jy, jx]:
-                    continue
-                total += 1
-                a = np.array([[(xs[ix] - x0) / (x1 - x0), (ys[iy] - y0) / (y1 - y0)]])
-                b = np.array([[(xs[jx] - x0) / (x1 - x0), (ys[jy] - y0) / (y1 - y0)]])
-                missed += int(_crossing_count(a, b, lines)[0] % 2 == 0)
+    missed, total = bl.missed_crossings(grid)
     assert total > 50  # the window holds several zones
     assert missed == 0, f"{missed} of {total} grid crossings not traced"
 

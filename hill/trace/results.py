@@ -185,6 +185,38 @@ class BoundaryList(list):
         return ~_parity_stable(self, self.scan, x.ravel(), y.ravel()).reshape(x.shape)
 
 
+    def missed_crossings(self, chart) -> tuple[int, int]:
+        """Verdict changes of a reference chart that no traced curve accounts for.
+
+        Every pair of neighbouring good points of ``chart`` with different
+        verdicts must be crossed an odd number of times by the traced
+        curves (those ending on the domain edge extended past it, as the
+        classifier does).
+
+        Parameters
+        ----------
+        chart : hill.chart.StabilityChart
+            A grid over (part of) the traced domain, on the same axes.
+
+        Returns
+        -------
+        missed, total : int
+            Edges with a change of verdict that no curve crosses, and all
+            edges with a change of verdict.
+        """
+        (x0, x1), (y0, y1) = self.x_range, self.y_range
+        lines = [_extend_ends(np.column_stack([(b.x - x0) / (x1 - x0), (b.y - y0) / (y1 - y0)])) for b in self]
+        to_unit = np.array([[(chart.x[-1] - chart.x[0]) / (x1 - x0), 0.0], [0.0, (chart.y[-1] - chart.y[0]) / (y1 - y0)]])
+        shift = np.array([(chart.x[0] - x0) / (x1 - x0), (chart.y[0] - y0) / (y1 - y0)])
+        edges = scan_edges(chart)
+        if not edges:
+            return 0, 0
+        a = np.array([e[0] for e in edges]) @ to_unit + shift
+        b = np.array([e[1] for e in edges]) @ to_unit + shift
+        odd = _crossing_count(a, b, lines) % 2 == 1 if lines else np.zeros(len(edges), bool)
+        return int((~odd).sum()), len(edges)
+
+
 def _segments_intersect(p1, p2, q1, q2) -> np.ndarray:
     """Vectorised proper intersection of segments p1-p2 (m,2) with q1-q2 (k,2): (m,k) bool."""
     def cross(o, a, b):

@@ -100,12 +100,13 @@ CORNER_RESOLUTION = 2e-3
 #: has met the real axis: the real curve is started there.
 SWITCH_T = 0.02
 
-#: A complex vertex within this of theta / omega = 0 or 1/2 is next to the
+#: A complex vertex within this of theta / omega = 0 or 1/2 is near the
 #: branch point where its pair meets the real axis; its certificate is the
 #: verdict bracket.  The branch point's square root makes the first-order
-#: bound fail within ~(distance in t)^2 of it: 2e-3 in t is ~1e-3 of the
-#: unit square on the driveline's f1 zones, where such a failure was seen.
-BRANCH_T = 2e-3
+#: bound fail there: on the driveline's f1 zones (theta = 0.99 pi, 0.005
+#: from 1/2 in t) a point certified by it to 1e-11 had both sides unstable
+#: 1e-6 away (by the monodromy).
+BRANCH_T = 0.01
 
 #: The real curve's point must lie this close (unit square) to where the
 #: complex branch was lost (a few of the smallest steps taken there).
