@@ -6,8 +6,10 @@ import time
 import warnings
 
 import numpy as np
+import scipy.linalg
 
 from .correction import eigenvalue_conditions, pencil_denominators, truncation_corrections
+from ._threads import blas_threads_for
 from .hill_matrix import hill_spectrum
 from .result import ConvergenceWarning, FloquetResult, canonical_exponents, exponent_distance
 from .selection import central_classes, harmonic_energy, select_exponents, shifted_copy
@@ -232,6 +234,59 @@ def _dense_classes(system: PeriodicSystem, N: int, timings=None):
         return mean_start(system)
     nq = system.n if system.order == 2 else system.state_dim
     return spec.eigenvalues[sel.index], np.ascontiguousarray(spec.eigenvectors[:, :nq, sel.index])
+
+
+def _selected_classes(system: PeriodicSystem, chain: SparseChain, select, pick, timings=None):
+    """Start ``(lam, Q)`` of the selected classes only, from the eigenvalues of the truncation ``N = 1``.
+
+    The eigenvalues of the dense truncation (no eigenvectors: about 60% of
+    the full eigen-decomposition) hold ``2N + 1`` copies of every class.  The
+    candidates that can be the central copy of a wanted class (the largest
+    real parts for ``least_damped``, frequencies within ``N omega`` of the band
+    for ``band``) get their eigenvectors by sparse inverse iteration; copies
+    of one class (eigenvalues ``i m omega`` apart) keep the one whose
+    centroid is nearest zero, and ``pick`` chooses among those.  None when
+    this does not give a consistent set (the caller takes all classes).
+    """
+    from .correction import _full_B
+    from .hill_matrix import _real_or_none, block_toeplitz
+
+    if not system.mass_is_constant:
+        return None
+    t0 = time.perf_counter()
+    N, s, omega = SPARSE_START_HARMONICS, system.state_dim, system.omega
+    # the pencil P0 = A - D with M0^-1 folded into A (as hill.hill_matrix
+    # builds it), from the state coefficients the later corrections use too
+    A = _full_B(system)[0]
+    P0 = block_toeplitz(A, N)
+    P0[np.diag_indices_from(P0)] -= np.kron(np.arange(-N, N + 1) * (1j * omega), np.ones(s))
+    Pr = _real_or_none(P0, N, s) if system.is_real else None
+    with blas_threads_for(P0.shape[0]):
+        lam = scipy.linalg.eigvals(P0 if Pr is None else Pr, check_finite=False)
+    copies = 2 * N + 1
+    if select[0] == "least_damped":
+        cand = np.argsort(-lam.real, kind="stable")[: copies * (int(select[1]) + 1)]
+    else:
+        lo, hi = float(select[1]) - N * omega, float(select[2]) + N * omega
+        cand = np.flatnonzero((np.abs(lam.imag) >= lo) & (np.abs(lam.imag) <= hi))
+    Q = np.stack([chain.eigenvector(N, lam[i]) for i in cand], axis=2) if cand.size else np.zeros((copies, system.n, 0))
+    e = np.abs(Q) ** 2
+    centroid = np.einsum("k,kim->m", np.arange(-N, N + 1), e) / e.sum(axis=(0, 1))
+    kept = []
+    for j in np.argsort(np.abs(centroid), kind="stable"):
+        d = lam[cand[j]] - lam[cand[kept]] if kept else np.zeros(0)
+        m = np.round(d.imag / omega)
+        same = (m != 0) & (np.abs(d - 1j * m * omega) <= DUPLICATE_TOL * omega)
+        if not same.any() and abs(centroid[j]) < 1.0:
+            kept.append(int(j))
+    kept = np.array(kept, dtype=int)
+    _tick(timings, "start", t0)
+    if kept.size == 0:
+        return None
+    idx = kept[pick(lam[cand[kept]])]
+    if select[0] == "least_damped" and idx.size != int(select[1]):
+        return None
+    return lam[cand[idx]], Q[:, :, idx]
 
 
 def _dense(system: PeriodicSystem, N: int, timings=None, pick=None):
@@ -791,6 +846,8 @@ def analyze(
     if structured:
         chain = SparseChain(system) if sparse else Chain(system)
         N_first = harmonics if harmonics is not None else (guess or N_start)
+        if start is None and sparse and pick is not None:
+            start = _selected_classes(system, chain, select, pick, timings)
         if start is None and sparse:
             start = _dense_classes(system, SPARSE_START_HARMONICS, timings)
         elif start is None and (pick is not None or s * (2 * N_first + 1) > COLD_DENSE_MAX_ROWS):

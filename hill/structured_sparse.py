@@ -280,6 +280,33 @@ class SparseChain:
             bound = None
         return lam + step, x / nx, a2, bound
 
+    def eigenvector(self, N: int, lam: complex, steps: int = 2, seed: int = 0):
+        """Right eigenvector near ``lam`` of the truncation ``N`` by inverse iteration.
+
+        Parameters
+        ----------
+        N : int
+        lam : complex
+            An eigenvalue of the truncation (to rounding).
+        steps : int, optional
+            Inverse-iteration steps from a fixed random vector.
+        seed : int, optional
+
+        Returns
+        -------
+        ndarray, shape (2N+1, n)
+            Harmonic-major, unit norm.
+        """
+        eps = np.finfo(float).eps
+        shift = lam + 1e3 * eps * (abs(lam) + N * self.omega + 1.0)  # off the eigenvalue, inside its basin
+        lu = splu(self._matrix(N, shift), permc_spec=PERMC_SPEC, diag_pivot_thresh=DIAG_PIVOT_THRESH)
+        rng = np.random.default_rng(seed)
+        y = rng.standard_normal(self.n * (2 * N + 1)) + 0j
+        for _ in range(steps):
+            y = lu.solve(y)
+            y = y / np.linalg.norm(y)
+        return self._to_public(y[:, None], N)[:, :, 0]
+
     # ------------------------------------------------------------ correction
     def _apply_block(self, mu, h, q):
         """``T_h(mu) q = mu^2 M_h q + mu C_h q + K_h q`` with the sparse coefficients."""

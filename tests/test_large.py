@@ -153,3 +153,15 @@ def test_balancing_changes_neither_exponents_nor_participation():
     np.testing.assert_allclose(a.participation, b.participation[order], atol=1e-6)
     with pytest.raises(ValueError, match="balance"):
         hill.analyze(s, balance="yes")
+
+
+def test_200_dof_least_damped_20_are_the_exact_least_damped():
+    rot = _rotor(49)
+    s = rot.system(SPEED)
+    r = hill.analyze(s, tol=1e-8, select=("least_damped", 20))
+    assert s.n == 200 and r.exponents.size == 20 and r.converged
+    exact = _exact_exponents(rot, SPEED)
+    assert _nearest(r.multipliers, -np.exp(exact * np.pi / SPEED)).max() < 1e-8
+    # the right ones: the 20 largest real parts of the exact exponents (the
+    # growth rates are the real parts in both frames)
+    np.testing.assert_allclose(np.sort(r.exponents.real), np.sort(exact.real)[-20:], rtol=0, atol=1e-8)
