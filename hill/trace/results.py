@@ -274,10 +274,13 @@ def _extend_ends(line):
 def crossings_parity_mask(boundaries, scan, x, y) -> np.ndarray:
     """Stable mask on a grid from a coarse scan and traced curves.
 
-    Each grid point takes the verdict of its nearest good scan point,
-    flipped once for every traced curve the straight segment between them
-    crosses.  Exact when the traced set is complete; a zone that no scan
-    edge brackets (narrower than the scan spacing everywhere) is missed.
+    Each good corner of the scan cell that holds a grid point gives a
+    verdict: its own, flipped once for every traced curve the straight
+    segment between them crosses; the majority decides, the nearest scan
+    point a tie.  Exact when the traced set is complete (all votes agree);
+    where a curve has a gap, only segments through the gap are misled.  A
+    zone that no scan edge brackets (narrower than the scan spacing
+    everywhere) is missed.
 
     Parameters
     ----------
@@ -326,8 +329,29 @@ def _parity_verdict(scan, lines, targets) -> np.ndarray:
     if missing.any():
         d = np.linalg.norm(targets[missing, None, :] - anchors[None], axis=2)
         nearest[missing] = d.argmin(axis=1)
-    flips = _crossing_count(anchors[nearest], targets, lines) % 2 == 1 if lines else np.zeros(len(targets), bool)
-    return verdict[nearest] ^ flips
+    if not lines:
+        return verdict[nearest]
+    # every good corner of the target's scan cell votes (its verdict, flipped per
+    # curve crossed on the way); the nearest decides a tie.  With a complete set
+    # of curves all votes agree; where a curve has a gap (an end lost), a gap
+    # misleads only the anchors whose segments pass through it
+    fx = np.clip(targets[:, 0] * (nx - 1), 0, nx - 1) if nx > 1 else np.zeros(len(targets))
+    fy = np.clip(targets[:, 1] * (ny - 1), 0, ny - 1) if ny > 1 else np.zeros(len(targets))
+    x0 = np.minimum(np.floor(fx).astype(int), max(nx - 2, 0))
+    y0 = np.minimum(np.floor(fy).astype(int), max(ny - 2, 0))
+    votes = np.zeros(len(targets))
+    for dx in (0, 1):
+        for dy in (0, 1):
+            cx, cy = np.minimum(x0 + dx, nx - 1), np.minimum(y0 + dy, ny - 1)
+            k = index_of[cy * nx + cx]
+            ok = k >= 0
+            if not ok.any():
+                continue
+            flips = _crossing_count(anchors[k[ok]], targets[ok], lines) % 2 == 1
+            votes[ok] += np.where(verdict[k[ok]] ^ flips, 1.0, -1.0)
+    flips = _crossing_count(anchors[nearest], targets, lines) % 2 == 1
+    own = verdict[nearest] ^ flips
+    return np.where(votes > 0, True, np.where(votes < 0, False, own))
 
 
 

@@ -161,8 +161,12 @@ class _Tracer:
         self.probe.prefetch([self.point(w) for w in ws], self.executor, self.workers)
 
     # ---------------------------------------------------------------- seed
-    def seed(self, wa, wb, axis: int):
-        """Solve the boundary on the scan edge ``wa`` (stable) - ``wb`` (unstable)."""
+    def seed(self, wa, wb, axis):
+        """Solve the boundary on the edge ``wa`` (stable) - ``wb`` (unstable), unit points.
+
+        ``axis`` is the scan axis along the edge (0 or 1), or None for an
+        edge in any direction (the step into another zone at a corner).
+        """
         ra, rb = self.analyse(wa), self.analyse(wb)
         if rb is None or ra is None or rb.method != "hill":
             return None
@@ -181,7 +185,7 @@ class _Tracer:
                 wb, rb = wm, rm
         return None
 
-    def _seed_try(self, wa, wb, axis, ra, rb):
+    def _seed_try(self, wa, wb, axis, ra, rb):  # noqa: ARG002 -- axis kept for the edge's record
         omega = rb.omega
         kind = rb.crossing
         j = rb.dominant
@@ -208,14 +212,15 @@ class _Tracer:
         v = self._start(eq, w0, Q[:, :, j], shift)
         if v is None:
             return None
+        # solve on the edge's line: the constraint is its normal
+        d = np.asarray(wb, float)[:2] - np.asarray(wa, float)[:2]
         a = np.zeros(eq.dim)
-        a[1 - axis] = 1.0
-        nv, ok = correct(eq, w0, v.J, v.data["borders"], a, float(w0[1 - axis]), self.settings.xtol, 12,
+        a[:2] = np.array([-d[1], d[0]]) / np.linalg.norm(d)
+        nv, ok = correct(eq, w0, v.J, v.data["borders"], a, float(np.dot(a, w0)), self.settings.xtol, 12,
                          monotone=False)
         self._count(eq)
-        lo, hi = sorted((wa[axis], wb[axis]))
-        pad = 0.5 * (hi - lo)
-        if not ok or not (lo - pad <= nv.w[axis] <= hi + pad) or not _inside(nv.w):
+        along = float(np.dot(nv.w[:2] - np.asarray(wa, float)[:2], d) / np.dot(d, d))
+        if not ok or not (-0.5 <= along <= 1.5) or not _inside(nv.w):
             return None
         nb = eq.borders_from(nv, v.data["borders"])
         nv = eq.rebordered(nv, nb)
@@ -699,7 +704,7 @@ def _trace_seeds(tracer, seeds, lines, traced, progress, t_start) -> int:
             if progress:
                 sys.stderr.write(f"trace: {len(verts)} points ({eq.kind}), ends {ends}, "
                                  f"{time.perf_counter() - t_start:.1f} s\n")
-        switched = []
+        switched, corners = [], []
         for curve, handle in pending:
             eq, verts, ends = curve
             tracer.certify_finish(eq, verts, handle)
@@ -711,11 +716,12 @@ def _trace_seeds(tracer, seeds, lines, traced, progress, t_start) -> int:
                 for v in (verts[i] for i in np.flatnonzero(close)):
                     if not v.data.get("shared") and _same_side(other, v):
                         v.data["shared"] = True
-            pieces, _ = _pieces(verts, ends)
+            pieces, status = _pieces(verts, ends)
             lines["bounding"] += [(_extend_ends(np.array([verts[i].w[:2] for i in idx])), curve)
                                   for idx, _ in pieces]
             switched += tracer.switch(eq, verts, ends)
-        queue = switched + deferred
+            corners += _corner_seeds(verts, status)
+        queue = switched + corners + deferred
     return lost_seeds
 
 
@@ -725,6 +731,33 @@ def _trace_seeds(tracer, seeds, lines, traced, progress, t_start) -> int:
 #: distinct nearby curves that matters (the two nearly degenerate whirl
 #: curves of the driveline lie ~1e-4 apart).
 SAME_CURVE = 1e-7
+
+#: Two null vectors whose coordinate-energy vectors have a cosine above this
+#: describe the same Floquet solution (a rounding-level difference gives 1;
+#: the driveline's two bending planes, or two different zones' modes, are far
+#: below).
+SAME_MODE = 0.9
+
+
+def _corner_seeds(verts, status) -> list:
+    """Seed edges where a curve enters another zone: from its last uncovered vertex to the first covered one.
+
+    At the uncovered end every other exponent is stable, at the covered end
+    one is not: that zone's boundary crosses the step between them (the
+    step bisected to ``CORNER_RESOLUTION``).  It is traced from there unless
+    it already is; so a zone that the scan never saw (one plane's tongue
+    beside its nearly degenerate partner's) is completed from its corner.
+    """
+    out = []
+    for i in range(len(verts) - 1):
+        a, b = status[i], status[i + 1]
+        if (a == COVERED) == (b == COVERED) or None in (a, b):
+            continue
+        free, covered = (verts[i], verts[i + 1]) if b == COVERED else (verts[i + 1], verts[i])
+        if covered.data.get("status", (None,))[0] != COVERED:
+            continue  # only where the covered vertex was itself certified so
+        out.append((tuple(free.w[:2]), tuple(covered.w[:2]), None))
+    return out
 
 
 def _nearest_vertex(verts, v0):
@@ -753,8 +786,11 @@ def _same_curve(curve, v0, kind: str) -> bool:
 
     The traced curve's equation, bordered at its vertex nearest ``v0``, is
     evaluated at ``v0``; its first-order distance to that zero set,
-    ``|J^+ F|``, decides.  For a complex crossing the frequency is taken
-    modulo 1 and up to sign (the same pair folded otherwise).
+    ``|J^+ F|``, must be below ``SAME_CURVE``.  For a complex crossing the
+    frequency is taken modulo 1 and up to sign (the same pair folded
+    otherwise).  That zero set is where ``T`` is singular, which holds every
+    exponent's crossing; the null vectors must also describe the same
+    solution (:func:`_coordinate_energy`).
     """
     eq, verts, _ = curve
     if eq.kind != kind:
@@ -770,7 +806,22 @@ def _same_curve(curve, v0, kind: str) -> bool:
     if not np.all(np.isfinite(e.F)):
         return False
     step = np.linalg.lstsq(vk.J, e.F, rcond=None)[0]
-    return float(np.linalg.norm(step)) < SAME_CURVE
+    if not float(np.linalg.norm(step)) < SAME_CURVE:
+        return False
+    # on the zero set of det T, which holds every exponent's crossing: the same
+    # exponent only if the null vectors put their energy in the same coordinates
+    return float(np.dot(_coordinate_energy(vk), _coordinate_energy(v0))) > SAME_MODE
+
+
+def _coordinate_energy(v) -> np.ndarray:
+    """Unit vector of the null vector's energy per coordinate, summed over harmonics.
+
+    Blind to harmonic shifts and to conjugation, so it compares two
+    representations of one Floquet solution; the two bending planes of a
+    nearly degenerate pair put their energy in different coordinates.
+    """
+    e = (np.abs(v.x.reshape(-1, v.op.n)) ** 2).sum(axis=0)
+    return e / np.linalg.norm(e)
 
 
 def _boundary(eq, verts, status, ends, closed, origin, scale) -> Boundary:
