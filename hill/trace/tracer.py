@@ -368,8 +368,10 @@ class _Tracer:
                 # the other bending plane (nearly degenerate): its gradient is the traced one's
                 # (complex crossings only: two real exponents near +-1 are the pair that
                 # splits on the real axis, where the other one is simply unstable)
+                # and away from theta = 0, pi, where the gradient blows up at the branch point
                 partner = ((_wrapped(unstable, complex(target), omega) <= PARTNER * omega) | (
-                    _wrapped(unstable, np.conj(target), omega) <= PARTNER * omega)) & (eq.kind == "complex")
+                    _wrapped(unstable, np.conj(target), omega) <= PARTNER * omega)) & (
+                        eq.kind == "complex" and not _near_real_axis(eq, v))
                 excess = float(np.max(unstable.real, initial=-math.inf)) - STABILITY_TOL * omega
                 if unstable.size and not (partner.all() and math.isfinite(slope) and slope > 0
                                           and excess / slope <= reach):
