@@ -30,6 +30,12 @@ class Factory(Protocol):
     ``fixed``; the driveline's and ``TwoDofFactory`` give ``hints``, the
     driveline's ``label``.  Generic modules (:mod:`hill.chart`,
     :mod:`hill.trace`) import no model code.
+
+    Parameters
+    ----------
+    *args, **kwargs
+        None: a protocol is not instantiated; ``isinstance(f, Factory)``
+        checks that ``f`` is callable.
     """
 
     def __call__(self, x: float, y: float) -> PeriodicSystem:
