@@ -344,8 +344,10 @@ class _Tracer:
         the vertex inside another zone (covered).  Where that analysis cannot decide (it missed its
         tolerance, as at the Jordan block where two exponents of an
         undamped system meet, or the gradient is not finite), the vertex is
-        bracketed instead: the verdicts at ``BRACKET`` either side along
-        the normal must differ, and the bound is that distance.  The
+        bracketed instead: the verdict must change within ``BRACKET``
+        along the normal (between the vertex and the side the sensitivity
+        points to, or between the two sides), and the bound is that
+        distance; both sides unstable is a vertex inside another zone.  The
         bracket is also tried where the analysis's bound is looser than it.
         """
         if "status" in v.data:
@@ -406,15 +408,28 @@ class _Tracer:
         if not (math.isfinite(norm) and norm > 0):
             return (UNVERIFIED, math.nan)
         n = n / norm
-        verdicts = []
-        for sign in (1, -1):
-            w = v.w[:2] + sign * BRACKET * n
-            r = self.analyse(np.clip(w, 0, 1))
-            verdicts.append(None if r is None else bool(r.stable))
+        bound = float(np.linalg.norm(BRACKET * n * self.scale))
+
+        def verdict(sign):
+            r = self.analyse(np.clip(v.w[:2] + sign * BRACKET * n, 0, 1))
+            return None if r is None else bool(r.stable)
+
+        # the vertex's own verdict and the side where Re lam should have the other
+        # one (from the sensitivity): one analysis when they differ, as they should
+        r0 = self.analyse(v.w)
+        up = None
+        if v.sensitivity is not None and np.all(np.isfinite(v.sensitivity)):
+            slope = float(np.dot(v.sensitivity * self.scale, n))
+            up = 1 if slope > 0 else -1 if slope < 0 else None
+        if r0 is not None and up is not None:
+            first = up if r0.stable else -up
+            if verdict(first) not in (None, bool(r0.stable)):
+                return (CERTIFIED, bound)
+        verdicts = [verdict(1), verdict(-1)]
         if None in verdicts:
             return (UNVERIFIED, math.nan)
-        if verdicts[0] != verdicts[1]:
-            return (CERTIFIED, float(np.linalg.norm(BRACKET * n * self.scale)))
+        if verdicts[0] != verdicts[1] or (r0 is not None and bool(r0.stable) not in verdicts):
+            return (CERTIFIED, bound)
         return (COVERED, math.nan) if not verdicts[0] else (UNVERIFIED, math.nan)
 
     def certify(self, eq, verts):
