@@ -457,13 +457,14 @@ class _Tracer:
         self._refine_corners(eq, verts)
 
     def _refine_corners(self, eq, verts) -> None:
-        """Bisect each step between a covered and an uncovered vertex (in place).
+        """Refine each step between a covered and an uncovered vertex (in place).
 
         The curve is cut where it enters another zone; on a long straight
         step that cut would leave a gap of the step's length.  Points of
-        the curve are inserted (corrected onto it across the chord's
-        midpoint) and certified until the covered and uncovered vertices lie
-        within :data:`CORNER_RESOLUTION` of each other.
+        the curve are inserted (corrected onto it across the chord where the
+        covering exponent is predicted to cross, :meth:`_corner_fraction`)
+        and certified until the covered and uncovered vertices lie within
+        :data:`CORNER_RESOLUTION` of each other.
         """
         i = 0
         while i < len(verts) - 1:
@@ -473,17 +474,38 @@ class _Tracer:
                     np.linalg.norm(b.w[:2] - a.w[:2]) <= CORNER_RESOLUTION:
                 i += 1
                 continue
-            mid = self._midpoint(eq, a, b)
+            mid = self._midpoint(eq, a, b, self._corner_fraction(a, b, sa == COVERED))
             if mid is None:
                 i += 1
                 continue
             self.status(eq, mid)
             verts.insert(i + 1, mid)
 
-    def _midpoint(self, eq, a, b):
-        """The curve's point across the midpoint of the chord ``a``-``b`` (None if the corrector fails)."""
+    def _corner_fraction(self, a, b, a_covered: bool) -> float:
+        """Where along ``a``-``b`` the covering exponent crosses, by regula falsi on its real part.
+
+        The covering exponent is the largest unstable one at the covered
+        end; at the other end the exponent nearest it (wrapped modulo
+        ``i omega``) is taken as the same.  Clamped to [0.1, 0.9] of the
+        step, so that a poor guess costs no more than a bisection.
+        """
+        ra, rb = self.analyse(a.w), self.analyse(b.w)
+        if ra is None or rb is None:
+            return 0.5
+        rc, rf = (ra, rb) if a_covered else (rb, ra)
+        c = rc.exponents[int(np.argmax(rc.exponents.real))]
+        d = _wrapped(rf.exponents, c, rf.omega)
+        f = rf.exponents[int(np.argmin(d))]
+        if not (f.real < 0 < c.real):
+            return 0.5
+        s = f.real / (f.real - c.real)  # from the uncovered end
+        s = float(np.clip(s, 0.1, 0.9))
+        return 1.0 - s if a_covered else s
+
+    def _midpoint(self, eq, a, b, fraction: float = 0.5):
+        """The curve's point across the chord ``a``-``b`` at ``fraction`` of it (None if the corrector fails)."""
         chord = b.w - a.w
-        wm = a.w + 0.5 * chord
+        wm = a.w + fraction * chord
         borders = eq.borders_from(a)
         nv, ok = correct(eq, wm, a.J, borders, chord, float(np.dot(chord, wm)), self.settings.xtol, 8)
         self._count(eq)
