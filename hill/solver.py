@@ -110,8 +110,14 @@ COLD_DENSE_MAX_ROWS = 200
 #: Second-order systems with one harmonic, at least this many coordinates and
 #: sparse mean coefficients (:data:`hill.structured_sparse.SPARSE_MAX_DENSITY`)
 #: take the sparse structured solver (a sparse LU per Newton step) instead of
-#: the dense chain.  Measured by benchmarks/bench_large.py on the beam rotor:
-#: see the crossover there.
+#: the dense chain.  Measured on the beam rotor of benchmarks/bench_large.py
+#: (best of 3, cold, tol 1e-8), dense chain against sparse: 20 DOF 36 / 57 ms,
+#: 28 DOF 147 / 92 ms, 36 DOF 344 / 138 ms, 44 DOF 1041 / 195 ms (there the
+#: dense chain's classes failed the check and the dense path decided).
+#: Warm-started sweeps are even below that (28 DOF in 5% steps: 100 ms a
+#: point either way), so the threshold stays where the beam rotors and the
+#: tests put the sparse path first, leaving the paper's models, the test
+#: suite's reference systems and small ROSS rotors on the dense chain.
 SPARSE_MIN_DOF = 40
 
 #: The sparse solver's cold start: the classes of the dense truncation at this

@@ -51,8 +51,9 @@ DIAG_PIVOT_THRESH = 0.1
 
 #: A model counts as sparse when at most this share of the entries of its
 #: mean coefficients (all of M, C, K together) is nonzero.  Beam models with
-#: 4 coordinates a node have 8/n of them (4% at 200 coordinates); a dense
-#: model's sparse LU would fill in completely and lose to the dense chain.
+#: 4 coordinates a node have about 12/n of them (0.19 at 52 coordinates, 0.06
+#: at 200); a dense model's LU would fill in completely and lose to the dense
+#: chain.
 SPARSE_MAX_DENSITY = 0.2
 
 
@@ -74,6 +75,15 @@ STAGNATION_RATIO = 0.5
 #: needed a second step stopped after a frozen one (a LU saved each), with
 #: the same exponents to 2e-12.
 FROZEN_MAX_RATE = 0.1
+
+#: ... and only after a step below this fraction of the pencil scale
+#: ``|lam| + N omega + 1``: the left vector is then computed with factors at a
+#: point that far from the eigenvalue, and inverse iteration damps the other
+#: left eigenvectors by that distance over theirs.  Without this bound a
+#: warm start 5% away in speed (first steps of 1e-3) stopped after a frozen
+#: step with a left vector so poor that an exponent's condition read 4e12
+#: (4 on a cold start), and the truncation grew from call to call.
+FROZEN_MAX_SHIFT = 1e-6
 
 
 class SparseChain:
@@ -235,7 +245,10 @@ class SparseChain:
             if a <= floor or predicted <= max(floor, REMAINDER_FRACTION * tol) or stagnant:
                 ok = True
                 break
-            # one more step with the same factors before a new LU
+            # one more step with the same factors before a new LU, when the
+            # factors stay close enough to lam for the left vector below
+            if a > FROZEN_MAX_SHIFT * scale:
+                continue
             frozen = self._frozen_step(N, lu, lam, y, a, floor, tol)
             if frozen is None:
                 continue

@@ -165,3 +165,18 @@ def test_200_dof_least_damped_20_are_the_exact_least_damped():
     # the right ones: the 20 largest real parts of the exact exponents (the
     # growth rates are the real parts in both frames)
     np.testing.assert_allclose(np.sort(r.exponents.real), np.sort(exact.real)[-20:], rtol=0, atol=1e-8)
+
+
+def test_warm_started_sweep_on_the_sparse_path_stays_one_level(rotor52):
+    # a start from a point 5% away in speed: before the frozen Newton step was
+    # limited to small first steps, its stale factors gave a left vector whose
+    # condition read 4e12 and the truncation grew from call to call
+    _, _, full, _ = rotor52
+    prev = full
+    for speed in (2.1, 2.2):
+        rot = _rotor(12)
+        r = hill.analyze(rot.system(speed), tol=1e-8, guess=prev)
+        assert r.info["single_level"] and r.harmonics == full.harmonics and r.converged
+        exact = -np.exp(_exact_exponents(rot, speed) * np.pi / speed)
+        assert _nearest(r.multipliers, exact).max() < 1e-8
+        prev = r
