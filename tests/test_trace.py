@@ -336,3 +336,27 @@ def test_fig4d_points_bracketed_by_the_time_domain(fig4d_trace):
         normal = np.array([-chord[1], chord[0]]) / np.linalg.norm(chord)
         g = [floquet_ref.analyze(fac(*(b.points[i] + s * 2e-6 * normal)), tol=1e-10).growth_rate for s in (-1, 1)]
         assert g[0] * g[1] < 0, (b.label, b.points[i], g)
+
+
+def test_mean_system_hints_find_a_zone_the_scan_misses():
+    # Mathieu offers no hints of its own: the mean system's conditions
+    # 2 = 2 sqrt(a) / k put hints at a = 1, 4 on the right edge (q = 0.6).
+    # The k = 2 tongue there lies between b2 and a2, 0.17 wide in a: a 5 x 5
+    # scan (a spacing 1.1) sees no change of verdict across it
+    from hill.trace.hints import mean_system_hints
+
+    fac = MathieuFactory()
+    hints = mean_system_hints(fac, (0.05, 0.6), (0.5, 5.0))
+    # the condition is exact for the mean system: linear interpolation of
+    # sqrt(a) between 64 samples is good to ~1e-3 in a
+    assert [h[2] for h in hints] == [1, 1] and np.allclose([h[1] for h in hints], [1.0, 4.0], atol=1e-3)
+    kw = dict(executor=SerialExecutor())
+    without = trace_boundaries(fac, (0.05, 0.6), (0.5, 5.0), settings=TraceSettings(scan=(5, 5), hints=False), **kw)
+    found = trace_boundaries(fac, (0.05, 0.6), (0.5, 5.0), settings=TraceSettings(scan=(5, 5)), **kw)
+    assert not any(b.y.min() > 3.5 for b in without)
+    near4 = [b for b in found if b.y.min() > 3.5]
+    assert {b.crossing for b in near4} == {"+1"}
+    # both edges of the tongue, on scipy's b2 and a2 (vertices 1e-8, as above)
+    for kind in ("a", "b"):
+        errs = [np.max(np.abs(_exact(kind, 2, b.x) - b.y)) for b in near4]
+        assert min(errs) < 1e-8

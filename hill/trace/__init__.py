@@ -8,7 +8,8 @@ solve, whose scalar vanishes exactly where a Floquet multiplier sits on the
 unit circle; :mod:`.curve` follows that zero set by predictor-corrector
 continuation; :mod:`.probe` keeps the full analyses that seed and certify
 the points; :mod:`.tracer` is the driver (scan, seeds, hints,
-certification, cut at corners); :mod:`.results` the result types and the
+certification, cut at corners); :mod:`.hints` the mean-system resonance
+predictor for factories without hints of their own; :mod:`.results` the result types and the
 point classifier.
 """
 

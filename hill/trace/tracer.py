@@ -50,7 +50,9 @@ class TraceSettings:
     harmonics_margin : int
         Harmonics added to the certified truncation for the traced equation.
     hints : bool
-        Look for predicted zones (``factory.hints``) narrower than the scan.
+        Look for predicted zones narrower than the scan: the factory's
+        ``hints``, or the mean system's principal and sum-combination
+        conditions on the far edges (:mod:`hill.trace.hints`).
     max_points : int
         Points per branch at most.
     """
@@ -663,7 +665,7 @@ def trace_boundaries(
         with blas_threads_for(0):  # small dense solves: one BLAS thread, restored after
             lost_seeds = _trace_seeds(tracer, seeds, lines, traced, progress, t_start)
             if settings.hints:
-                hinted = _hint_seeds(factory, tracer, (x0, x1), (y0, y1), nx, scan,
+                hinted = _hint_seeds(factory, tracer, (x0, x1), (y0, y1), (nx, ny), scan,
                                      [line for line, _ in lines["bounding"]])
                 seeds += hinted
                 lost_seeds += _trace_seeds(tracer, hinted, lines, traced, progress, t_start)
@@ -898,62 +900,73 @@ SHARED = 2 * TraceSettings.chord
 HINT_OFFSETS = (0.0, 1 / 16, -1 / 16, 1 / 8, -1 / 8, 1 / 4, -1 / 4)
 
 
-def _hint_seeds(factory, tracer: _Tracer, x_range, y_range, nx, scan, lines) -> list:
-    """Seed edges around the factory's predicted zone points (zones narrower than the scan).
+def _hint_seeds(factory, tracer: _Tracer, x_range, y_range, shape, scan, lines) -> list:
+    """Seed edges around predicted zone points (zones narrower than the scan).
 
-    Each predicted point is sampled along ``x`` at :data:`HINT_OFFSETS`
-    (in scan spacings), one offset per round for every hint without an
-    unstable sample yet, each round one batch of analyses.  Samples inside
-    a zone already traced (by the scan and the traced pieces' crossings)
-    are not analysed: they cannot show a new zone.  Around an unstable
-    sample a stable point is sought outward.
+    The points are the factory's ``hints`` (sampled along ``x``), or for a
+    factory without them the mean system's resonance conditions on the far
+    edges (:func:`hill.trace.hints.mean_system_hints`, each sampled along
+    its edge).  Each point is sampled at :data:`HINT_OFFSETS` (in scan
+    spacings along its axis), one offset per round for every hint without
+    an unstable sample yet, each round one batch of analyses.  Samples
+    inside a zone already traced (by the scan and the traced pieces'
+    crossings) are not analysed: they cannot show a new zone.  Around an
+    unstable sample a stable point is sought outward along the same axis.
     """
     hints = getattr(factory, "hints", None)
-    if hints is None:
-        return []
     try:
-        points = list(hints(tuple(x_range), tuple(y_range)))
+        if hints is not None:
+            points = [(float(hx), float(hy), 0) for hx, hy in hints(tuple(x_range), tuple(y_range))]
+        else:
+            from .hints import mean_system_hints
+
+            points = mean_system_hints(factory, x_range, y_range)
     except Exception:  # hints are an optimisation; never fail on them
         return []
-    spacing = 1.0 / (nx - 1)
+    spacing = [1.0 / (n - 1) for n in shape]
     unit = []
-    for hx, hy in points:
+    for hx, hy, axis in points:
         u = (float(hx) - x_range[0]) / (x_range[1] - x_range[0])
         v = (float(hy) - y_range[0]) / (y_range[1] - y_range[0])
         if 0 <= u <= 1 and 0 <= v <= 1:
-            unit.append((u, min(v, 1.0)))
+            unit.append((np.array([u, v]), int(axis)))
     if not unit:
         return []
+
+    def moved(w, axis, d):
+        out = np.array(w, float)
+        out[axis] = float(np.clip(out[axis] + d, 0, 1))
+        return tuple(out)
+
     pending = unit
     found = []
     for off in HINT_OFFSETS:
         if not pending:
             break
-        ws = [(float(np.clip(u + off * spacing, 0, 1)), v) for u, v in pending]
+        ws = [moved(w, axis, off * spacing[axis]) for w, axis in pending]
         # a sample inside a traced zone cannot show a new one: only the others are analysed
         open_ = _parity_verdict(scan, lines, np.array(ws))
         tracer.analyse_many([w for w, o in zip(ws, open_) if o])
         still = []
-        for p, w, o in zip(pending, ws, open_):
+        for (p, axis), w, o in zip(pending, ws, open_):
             r = tracer.analyse(w) if o else None
             if r is not None and not r.stable:
-                found.append(w)  # unstable where the traced curves say stable: an untraced zone
+                found.append((w, axis))  # unstable where the traced curves say stable: an untraced zone
             else:
-                still.append(p)
+                still.append((p, axis))
         pending = still
     out = []
-    for wb in found:
-        v = wb[1]
+    for wb, axis in found:
         # a stable point on either side, stepping outward from the unstable one
         for sign in (1, -1):
-            step = spacing / 32
-            while step <= spacing:
-                w = (float(np.clip(wb[0] + sign * step, 0, 1)), v)
+            step = spacing[axis] / 32
+            while step <= spacing[axis]:
+                w = moved(wb, axis, sign * step)
                 r = tracer.analyse(w)
                 if r is not None and r.stable:
-                    out.append((w, wb, 0))
+                    out.append((w, wb, axis))
                     break
-                if w[0] in (0.0, 1.0):
+                if w[axis] in (0.0, 1.0):
                     break
                 step *= 2
     return out
