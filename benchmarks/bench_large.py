@@ -11,7 +11,9 @@ Each case runs in a fresh interpreter, so that its peak memory (the
 process's maximum resident set, ``resource.getrusage``, about 90 MB of it
 the interpreter with numpy and scipy) is its own.  Timings are wall-clock seconds
 of one ``hill.analyze`` call at tol 1e-8; read the ratios of one run (a
-2-core machine with other work running).  Run:
+2-core machine with other work running; the process's CPU seconds are
+printed too, less affected by other load: the sparse path is single-threaded
+apart from its dense start, the dense path uses both cores).  Run:
 
     .venv/bin/python benchmarks/bench_large.py            # the table
     .venv/bin/python benchmarks/bench_large.py --quick    # without the dense 200-DOF case
@@ -49,16 +51,16 @@ def _case(kind: str, n_elements: int) -> dict:
                           bearings=[Bearing(0, 200.0, 0.5), Bearing(n_elements, 200.0, 0.5)])
     system = rotor.system(SPEED)
     kwargs = {"dense": dict(solver="dense"), "all": {}, "select": dict(select=SELECT)}[kind]
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", hill.ConvergenceWarning)  # reported as "converged" below
         r = hill.analyze(system, tol=TOL, **kwargs)
-    seconds = time.perf_counter() - t0
+    seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     exact = -np.exp(rotor.rotating_frame_exponents(SPEED) * np.pi / SPEED)
     # each multiplier's distance to the nearest exact one (a subset for select)
     err = float(np.abs(r.multipliers[:, None] - exact[None, :]).min(axis=1).max())
-    return {"kind": kind, "dof": system.n, "seconds": seconds, "rss": rss, "count": int(r.exponents.size),
+    return {"kind": kind, "dof": system.n, "seconds": seconds, "cpu": cpu, "rss": rss, "count": int(r.exponents.size),
             "error": err, "estimate": r.error_estimate, "converged": r.converged, "harmonics": r.harmonics,
             "solvers": r.info["eigensolvers"], "multipliers": [[z.real, z.imag] for z in r.multipliers]}
 
@@ -99,16 +101,16 @@ def main(argv) -> int:
           f"one hill.analyze call per cell, each in a fresh process; load average {load:.1f} at the start "
           f"on {os.cpu_count()} cores")
     print()
-    print("| DOF | N | dense: s | dense: peak RSS MB | structured, all: s | peak RSS MB | "
-          "speed-up | select 20: s | error all / estimate | error vs dense | solvers |")
+    print("| DOF | N | dense: s (cpu s) | dense: peak RSS MB | structured, all: s (cpu s) | peak RSS MB | "
+          "speed-up | select 20: s (cpu s) | error all / estimate | error vs dense | solvers |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for row in rows:
         a, s, d = row["all"], row["select"], row.get("dense")
-        dense = (f"{d['seconds']:.2f}", f"{d['rss'] / mb:.0f}") if d else ("-", "-")
+        dense = (f"{d['seconds']:.2f} ({d['cpu']:.2f})", f"{d['rss'] / mb:.0f}") if d else ("-", "-")
         ratio = f"{d['seconds'] / a['seconds']:.1f}x" if d else "-"
         agree = f"{_dense_agreement(a, d):.1e}" if d else "-"
-        print(f"| {a['dof']} | {a['harmonics']} | {dense[0]} | {dense[1]} | {a['seconds']:.2f} | "
-              f"{a['rss'] / mb:.0f} | {ratio} | {s['seconds']:.2f} | "
+        print(f"| {a['dof']} | {a['harmonics']} | {dense[0]} | {dense[1]} | {a['seconds']:.2f} ({a['cpu']:.2f}) | "
+              f"{a['rss'] / mb:.0f} | {ratio} | {s['seconds']:.2f} ({s['cpu']:.2f}) | "
               f"{a['error']:.1e} / {a['estimate']:.1e} | {agree} | {'+'.join(a['solvers'])} |")
     first, last = rows[0], rows[-1]
     print()
@@ -120,11 +122,13 @@ def main(argv) -> int:
     a, s = last["all"], last["select"]
     print()
     print("Targets at 200 DOF:")
-    print(f"  all {a['count']} exponents to tol {TOL:g} in {a['seconds']:.2f} s (< {TARGET_ALL_SECONDS:g} s), "
+    print(f"  all {a['count']} exponents to tol {TOL:g} in {a['seconds']:.2f} s, cpu {a['cpu']:.2f} s "
+          f"(< {TARGET_ALL_SECONDS:g} s), "
           f"converged={a['converged']}: {'met' if a['seconds'] < TARGET_ALL_SECONDS and a['converged'] else 'NOT met'}")
     print(f"  peak memory {a['rss'] / mb:.0f} MB resident (< 1024 MB): "
           f"{'met' if a['rss'] < TARGET_ALL_BYTES else 'NOT met'}")
-    print(f"  the 20 least-damped in {s['seconds']:.2f} s (< {TARGET_SELECT_SECONDS:g} s), converged={s['converged']}: "
+    print(f"  the 20 least-damped in {s['seconds']:.2f} s, cpu {s['cpu']:.2f} s (< {TARGET_SELECT_SECONDS:g} s), "
+          f"converged={s['converged']}: "
           f"{'met' if s['seconds'] < TARGET_SELECT_SECONDS and s['converged'] else 'NOT met'}")
     print(f"  accuracy: all within {a['error']:.1e} of the exact multipliers, 20 least damped within {s['error']:.1e}")
     return 0
