@@ -317,8 +317,8 @@ class ResonanceTable:
             0.05), ``points`` (samples per window, default 12),
             ``scan_points`` (samples of a coarse scan of ``f0_range``,
             default 40, 0 for none), ``tol`` (tolerance of
-            :func:`hill.analyze`, default 1e-8), ``harmonics`` (None, an int
-            or ``"adaptive"``), ``xtol`` (relative tolerance of the
+            :func:`hill.analyze`, default 1e-8), ``harmonics`` (``"adaptive"``,
+            the default, None or an int), ``xtol`` (relative tolerance of the
             boundaries, default 1e-9), ``refine`` (search a window with no
             unstable sample for its largest growth rate, default True) and
             ``nominal`` (callable ``f0 -> (M, C, K)`` for the whirl test;

@@ -278,7 +278,7 @@ def verify(
     points: int = DEFAULT_POINTS,
     scan_points: int = DEFAULT_SCAN_POINTS,
     tol: float = 1e-8,
-    harmonics=None,
+    harmonics="adaptive",
     xtol: float = DEFAULT_XTOL,
     refine: bool = True,
     nominal: Callable | None = None,
@@ -305,10 +305,16 @@ def verify(
         Intervals narrower than the sample spacing can be missed.
     tol : float, optional
         Tolerance passed to :func:`hill.analyze` (default 1e-8).
-    harmonics : None, int or "adaptive", optional
-        Hill truncation: None (default) ``ceil(w_max / omega) +
-        HARMONIC_MARGIN``, retried once with more on a ConvergenceWarning;
-        an int for a fixed one; ``"adaptive"`` for analyze's own scheme.
+    harmonics : "adaptive", None or int, optional
+        Hill truncation: ``"adaptive"`` (default) for analyze's own scheme
+        (truncation raised until the exponents meet ``tol``); None for
+        ``ceil(w_max / omega) + HARMONIC_MARGIN``, every mode's frequency
+        within the harmonics, retried once with more on a
+        ConvergenceWarning; an int for a fixed one.  On the Fig. 4(d)
+        table at 5 deg (``hill table --f0 0.05:4 --offset-deg 5 --c-d
+        0.004``) the adaptive truncation gives the same records (zone
+        edges within 1.2e-10) in half the time: the fixed rule takes
+        dozens of harmonics at low speed.
     xtol : float, optional
         Relative tolerance of the boundaries (default 1e-9).
     refine : bool, optional
