@@ -182,3 +182,22 @@ def test_driveline_aligned_untorqued_has_no_parametric_instability():
     f_w1 = model.f1 + model.c_d / (2 * model.zeta1)
     assert first.verification.f0_lo == pytest.approx(f_w1, rel=5e-3)
     assert "f1" in first.modes
+
+
+def test_a_zone_narrower_than_the_window_sampling_is_found():
+    # The torsion f_phi tongue at 5 deg (c_d = 0.004) is 4.4e-4 wide in f0,
+    # the default 12 window samples 1.1e-3 apart; the predicted speed itself
+    # (0.1249) lies inside it.  The edges must be the verdict changes of the
+    # time-domain reference: stable 2e-6 outside, unstable 2e-6 inside
+    # (edges are root-found to 1e-9 relative; the growth rate changes by
+    # ~0.5 per unit f0 there, 1e-6 over 2e-6, far above DOP853's error)
+    import floquet_ref
+
+    model = hill.Driveline.offset(5.0, c_d=0.004)
+    table = hill.resonance.predict(model, (0.05, 0.6), k_max=2)
+    row = next(r for r in table.verify(model).rows if r.formula == "f_phi")
+    v = row.verification
+    assert v.unstable and v.f0_hi - v.f0_lo < 1e-3
+    for edge, outward in ((v.f0_lo, -1), (v.f0_hi, 1)):
+        assert floquet_ref.analyze(model.system(edge + outward * 2e-6)).stable
+        assert not floquet_ref.analyze(model.system(edge - outward * 2e-6)).stable

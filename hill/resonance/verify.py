@@ -298,7 +298,7 @@ def verify(
         Relative half-width of the detuning window, default 0.05
         (``f0 (1 +- 0.05)``).
     points : int, optional
-        Samples per window (default 12).
+        Samples per window (default 12), plus the predicted speed itself.
     scan_points : int, optional
         Samples of a uniform coarse scan of ``table.f0_range`` (default 40;
         0 for none) that finds unstable intervals outside every window.
@@ -371,7 +371,10 @@ def verify(
     for row in predicted:
         e0, w0 = probe.evaluations, probe.warnings
         a, b = win(row)
-        grid = [float(p) for p in np.linspace(a, b, points) if p > 0]
+        # the predicted speed itself first: a zone narrower than the window's
+        # spacing is centred on it (the torsion f_phi tongue at 5 deg is 4.4e-4
+        # wide, the 12 window samples 1.1e-3 apart)
+        grid = sorted({float(p) for p in np.linspace(a, b, points) if p > 0} | ({float(row.f0)} if a <= row.f0 <= b else set()))
         for p in grid:
             probe(p)
         samples.update(grid)
