@@ -282,6 +282,16 @@ class Rotor:
     def _full_pairs(self) -> list:
         return [(NODE_DOF * k + a, NODE_DOF * k + a + 1) for k in range(self._full // NODE_DOF) for a in (0, 2)]
 
+    def _shaft_matrix(self, plane_matrix) -> np.ndarray:
+        """The shaft elements' ``plane_matrix(element)`` (4 x 4, one bending plane) assembled in both planes."""
+        A = np.zeros((self._full, self._full))
+        for e, el in enumerate(self.elements):
+            ae = plane_matrix(el)
+            xz, yz, sgn = _planes(e)
+            A[np.ix_(xz, xz)] += ae
+            A[np.ix_(yz, yz)] += sgn[:, None] * ae * sgn[None, :]
+        return A
+
     def mass(self) -> np.ndarray:
         """Mass matrix (shaft consistent mass, disk mass and diametral inertia).
 
@@ -289,12 +299,7 @@ class Rotor:
         -------
         ndarray, shape (n, n)
         """
-        M = np.zeros((self._full, self._full))
-        for e, el in enumerate(self.elements):
-            me = _plane_mass(el.mass_per_length, el.length)
-            xz, yz, sgn = _planes(e)
-            M[np.ix_(xz, xz)] += me
-            M[np.ix_(yz, yz)] += sgn[:, None] * me * sgn[None, :]
+        M = self._shaft_matrix(lambda el: _plane_mass(el.mass_per_length, el.length))
         for d in self.disks:
             i = NODE_DOF * d.node
             M[i, i] += d.mass
@@ -341,12 +346,7 @@ class Rotor:
         -------
         ndarray, shape (n, n)
         """
-        K = np.zeros((self._full, self._full))
-        for e, el in enumerate(self.elements):
-            ke = _plane_stiffness(el.EI, el.length)
-            xz, yz, sgn = _planes(e)
-            K[np.ix_(xz, xz)] += ke
-            K[np.ix_(yz, yz)] += sgn[:, None] * ke * sgn[None, :]
+        K = self._shaft_matrix(lambda el: _plane_stiffness(el.EI, el.length))
         for b in self.bearings:
             i = NODE_DOF * b.node
             K[i, i] += b.k
