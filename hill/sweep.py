@@ -317,28 +317,18 @@ def _run_chunk(factory, points, method, tol, options, parent_pid):
     verified and meets ``tol`` by its own estimate either way), so charts of
     any chunking or worker count agree within their error estimates.
     """
-    if os.getpid() != parent_pid:
-        limit_blas_threads(1)
-    options = options or {}
-    warm = method == "hill" and "harmonics" not in options and "guess" not in options
-    records, reasons = [], []
-    previous = None
-    for x, y in points:
-        opts = options if previous is None else {**options, "guess": previous}
-        record, reason, result = evaluate_point(factory, float(x), float(y), method, tol, opts)
-        if warm and result is not None and result.converged:
-            previous = result
-        records.append(record)
-        reasons.append(reason)
-    return records, reasons
+    out = _run_chain(factory, points, None, method, tol, options, parent_pid, keep=False)
+    return [record for record, _, _ in out], [reason for _, reason, _ in out]
 
 
-def _run_chain(factory, points, guess, method, tol, options, parent_pid):
+def _run_chain(factory, points, guess, method, tol, options, parent_pid, keep: bool = True):
     """Worker task: evaluate points in order, each warm-started from the last converged one.
 
     The first point starts from ``guess`` (a result, or None).  Returns the
     ``(record, reason, result)`` triple of :func:`evaluate_point` per point,
-    with the full results (a caller that keeps them: the tracers' probe).
+    with the full results if ``keep`` (a caller that keeps them: the
+    tracer's probe), else None in their place (a chart's chunk, whose
+    results of large models would be megabytes each).
     """
     if os.getpid() != parent_pid:
         limit_blas_threads(1)
@@ -351,7 +341,7 @@ def _run_chain(factory, points, guess, method, tol, options, parent_pid):
         record, reason, result = evaluate_point(factory, float(x), float(y), method, tol, opts)
         if warm and result is not None and result.converged:
             previous = result
-        out.append((record, reason, result))
+        out.append((record, reason, result if keep else None))
     return out
 
 

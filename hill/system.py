@@ -307,10 +307,11 @@ class PeriodicSystem:
 
     def _check_mass_samples(self, Mc: np.ndarray, H: int) -> None:
         """The check itself: the one-SVD mean bound, a Cholesky-certified floor, else the doubling samples."""
-        if H and (self._mass_certified_by_mean(Mc) or self._mass_certified_by_floor(Mc)):
+        with np.errstate(all="ignore"):
+            sv = np.linalg.svd(Mc, compute_uv=False)  # every harmonic at once, shared by the three tests
+        if H and (self._mass_certified_by_mean(Mc, sv) or self._mass_certified_by_floor(Mc, sv)):
             return
-        h = np.arange(-H, H + 1)
-        L = self.omega * float(sum(abs(k) * np.linalg.norm(Mc[k + H], 2) for k in h if k))
+        L = self.omega * float(sum(abs(k - H) * sv[k, 0] for k in range(Mc.shape[0])))
         samples = max(16, MASS_SAMPLES_PER_HARMONIC * (H + 1)) if H else 1
         while True:
             ts = np.arange(samples) * self.period / samples
@@ -342,7 +343,7 @@ class PeriodicSystem:
             grow = 2 ** max(1, math.ceil(math.log2(need / samples))) if math.isfinite(need) else 2
             samples = min(MASS_MAX_SAMPLES, samples * grow)
 
-    def _mass_certified_by_floor(self, Mc: np.ndarray) -> bool:
+    def _mass_certified_by_floor(self, Mc: np.ndarray, sv: np.ndarray | None = None) -> bool:
         """Sufficient test: ``sigma_min(M(t)) >= s / 2`` for all ``t`` from Cholesky factors at samples.
 
         With ``s`` half the mean's smallest singular value, ``M(t_i)^H
@@ -355,7 +356,8 @@ class PeriodicSystem:
         decomposition; any failure leaves the decision to the sampled SVDs.
         """
         H = (Mc.shape[0] - 1) // 2
-        sv = np.linalg.svd(Mc, compute_uv=False)  # every harmonic at once: (2H+1, n)
+        if sv is None:
+            sv = np.linalg.svd(Mc, compute_uv=False)  # every harmonic's singular values, (2H+1, n)
         s = 0.5 * float(sv[H, -1])
         L = self.omega * float(sum(abs(k - H) * sv[k, 0] for k in range(Mc.shape[0])))
         if not (s > 0 and math.isfinite(L)):
@@ -376,7 +378,7 @@ class PeriodicSystem:
         return upper / (0.5 * s) <= min(MAX_MASS_CONDITION, FLOOR_MAX_CONDITION)
 
     @staticmethod
-    def _mass_certified_by_mean(Mc: np.ndarray) -> bool:
+    def _mass_certified_by_mean(Mc: np.ndarray, sv: np.ndarray | None = None) -> bool:
         """One-SVD sufficient test: ``M(t) = M_0 + E(t)`` with ``|E(t)|_2 <= e``.
 
         ``e = sum_{h != 0} |M_h|_F`` bounds the modulation at every ``t``
@@ -389,9 +391,10 @@ class PeriodicSystem:
         """
         H = (Mc.shape[0] - 1) // 2
         e = float(sum(np.linalg.norm(Mc[k]) for k in range(Mc.shape[0]) if k != H))
-        with np.errstate(all="ignore"):
-            sv = np.linalg.svd(Mc[H], compute_uv=False)
-        lower, upper = float(sv[-1]) - e, float(sv[0]) + e
+        if sv is None:
+            with np.errstate(all="ignore"):
+                sv = np.linalg.svd(Mc, compute_uv=False)
+        lower, upper = float(sv[H, -1]) - e, float(sv[H, 0]) + e
         return bool(np.isfinite(upper) and lower > 0 and upper / lower <= MAX_MASS_CONDITION)
 
     # ------------------------------------------------------------- properties

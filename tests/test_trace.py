@@ -307,7 +307,7 @@ def test_fig4d_classified_like_an_independent_grid(fig4d_trace):
     # of each other and must count as one boundary; the band's top must be
     # traced, not taken as inside the other plane's zone) and the zones the
     # scan misses (hints).  Each of those failures misclassified 1.5-3% of a
-    # 400 x 100 grid; the remaining 0.5% lie at the theta = pi ends
+    # 400 x 100 grid; the remaining 0.28% lie at the theta = pi ends
     # (docs/charts.md), so 1% of the cells is the bound here.
     fac, bl = fig4d_trace
     xs, ys = np.linspace(0.05, 4.0, 80), np.linspace(0.0, 10.0, 21)

@@ -37,14 +37,17 @@ def mean_frequencies(system) -> np.ndarray:
         Sorted increasing; only oscillatory eigenvalues (imaginary part
         above 1e-9 of the largest magnitude) count.
     """
+    def mean(name):
+        c = system.fourier(name)
+        return c[(c.shape[0] - 1) // 2]
+
     if system.order == 2:
-        M, C, K = (system.fourier(name)[(system.fourier(name).shape[0] - 1) // 2] for name in ("M", "C", "K"))
+        M, C, K = (mean(name) for name in ("M", "C", "K"))
         n = M.shape[0]
         Minv = np.linalg.inv(M)
         A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ K, -Minv @ C]])
     else:
-        Af = system.fourier("A")
-        A = Af[(Af.shape[0] - 1) // 2]
+        A = mean("A")
     lam = np.linalg.eigvals(A)
     scale = max(float(np.max(np.abs(lam))), 1e-300)
     return np.sort(lam.imag[lam.imag > 1e-9 * scale])

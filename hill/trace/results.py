@@ -349,9 +349,12 @@ def _parity_verdict(scan, lines, targets) -> np.ndarray:
                 continue
             flips = _crossing_count(anchors[k[ok]], targets[ok], lines) % 2 == 1
             votes[ok] += np.where(verdict[k[ok]] ^ flips, 1.0, -1.0)
-    flips = _crossing_count(anchors[nearest], targets, lines) % 2 == 1
-    own = verdict[nearest] ^ flips
-    return np.where(votes > 0, True, np.where(votes < 0, False, own))
+    out = votes > 0
+    tie = votes == 0
+    if tie.any():  # the nearest scan point decides (a segment of its own for these only)
+        flips = _crossing_count(anchors[nearest[tie]], targets[tie], lines) % 2 == 1
+        out[tie] = verdict[nearest[tie]] ^ flips
+    return out
 
 
 

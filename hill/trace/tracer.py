@@ -163,17 +163,17 @@ class _Tracer:
         self.probe.prefetch([self.point(w) for w in ws], self.executor, self.workers)
 
     # ---------------------------------------------------------------- seed
-    def seed(self, wa, wb, axis):
+    def seed(self, wa, wb):
         """Solve the boundary on the edge ``wa`` (stable) - ``wb`` (unstable), unit points.
 
-        ``axis`` is the scan axis along the edge (0 or 1), or None for an
-        edge in any direction (the step into another zone at a corner).
+        The edge may lie in any direction: along a scan axis, or the step
+        into another zone at a corner.
         """
         ra, rb = self.analyse(wa), self.analyse(wb)
         if rb is None or ra is None or rb.method != "hill":
             return None
         for _ in range(SEED_BISECTIONS):
-            v = self._seed_try(wa, wb, axis, ra, rb)
+            v = self._seed_try(wa, wb, ra, rb)
             if v is not None:
                 return v
             # closer brackets by bisection on the verdict
@@ -187,7 +187,7 @@ class _Tracer:
                 wb, rb = wm, rm
         return None
 
-    def _seed_try(self, wa, wb, axis, ra, rb):  # noqa: ARG002 -- axis kept for the edge's record
+    def _seed_try(self, wa, wb, ra, rb):
         omega = rb.omega
         kind = rb.crossing
         j = rb.dominant
@@ -718,7 +718,7 @@ def _trace_seeds(tracer, seeds, lines, traced, progress, t_start) -> int:
         pending, deferred = [], []
         for item in queue:
             if isinstance(item, tuple):
-                wa, wb, axis = item
+                wa, wb = item
                 edge = (np.array([wa]), np.array([wb]))
                 bounding = [line for line, _ in lines["bounding"]]
                 if bounding and _crossing_count(*edge, bounding)[0] % 2 == 1:
@@ -727,7 +727,7 @@ def _trace_seeds(tracer, seeds, lines, traced, progress, t_start) -> int:
                 if fresh and _crossing_count(*edge, fresh)[0] > 0:
                     deferred.append(item)  # decided once this pass's curves are certified
                     continue
-                v0 = tracer.seed(wa, wb, axis)
+                v0 = tracer.seed(wa, wb)
                 if v0 is None:
                     lost_seeds += 1
                     continue
@@ -797,7 +797,7 @@ def _corner_seeds(verts, status) -> list:
         free, covered = (verts[i], verts[i + 1]) if b == COVERED else (verts[i + 1], verts[i])
         if covered.data.get("status", (None,))[0] != COVERED:
             continue  # only where the covered vertex was itself certified so
-        out.append((tuple(free.w[:2]), tuple(covered.w[:2]), None))
+        out.append((tuple(free.w[:2]), tuple(covered.w[:2])))
     return out
 
 
@@ -883,8 +883,8 @@ def _boundary(eq, verts, status, ends, closed, origin, scale) -> Boundary:
 
 
 def _scan_seeds(scan) -> list:
-    """Scan edges with a change of verdict: (stable end, unstable end, axis along the edge)."""
-    return [(a, b, axis) if scan.stable[ia] else (b, a, axis) for a, b, axis, ia, _ in scan_edges(scan)]
+    """Scan edges with a change of verdict: (stable end, unstable end)."""
+    return [(a, b) if scan.stable[ia] else (b, a) for a, b, _, ia, _ in scan_edges(scan)]
 
 
 #: A seed closer than this (unit square) to a traced polyline is on that curve
@@ -964,7 +964,7 @@ def _hint_seeds(factory, tracer: _Tracer, x_range, y_range, shape, scan, lines) 
                 w = moved(wb, axis, sign * step)
                 r = tracer.analyse(w)
                 if r is not None and r.stable:
-                    out.append((w, wb, axis))
+                    out.append((w, wb))
                     break
                 if w[axis] in (0.0, 1.0):
                     break
