@@ -139,11 +139,11 @@ Prints the whirl speeds f_w1, f_w2 (Eq. 24) and the nominal damped frequency of
 every branch; misalignment and torque do not enter the nominal system.""",
     "figures": """\
 examples:
-  # all of Figures 3-9 at a coarse grid (minutes), resumable
-  hill figures --out figs --resolution 30 8 --cache figs/cache
+  # all of Figures 3-9 from traced boundaries
+  hill figures --out figs
 
-  # two panels at the default resolution
-  hill figures --out figs --panels 4d 8a
+  # two panels, with a brute-force 40 x 10 grid drawn faintly beneath as a check
+  hill figures --out figs --panels 4d 8a --grid 40 10 --cache figs/cache
 
 Writes fig<panel>.png per panel, summary.md and summary.json.""",
 }
@@ -298,11 +298,11 @@ def build_parser() -> argparse.ArgumentParser:
             "one PNG each, with a per-panel summary of the zones found.")
     _add_driveline_options(p, ranges=False, names=("mu", "eps", "xi_v"))
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
-    p.add_argument("--resolution", nargs=2, type=int, default=None, metavar=("NX", "NY"),
-                   help="grid per chart (default 60 16)")
+    p.add_argument("--grid", nargs=2, type=int, default=None, metavar=("NX", "NY"),
+                   help="also compute each chart on an NX x NY grid, drawn faintly beneath as a check")
     p.add_argument("--panels", nargs="+", default=None, metavar="NAME",
                    help="subset of panels, e.g. 3 4d 8a (default: all)")
-    p.add_argument("--cache", default=None, metavar="DIR", help="resumable cache directory")
+    p.add_argument("--cache", default=None, metavar="DIR", help="resumable cache directory of the check grids")
     p.add_argument("--tol", type=float, default=DEFAULT_TOL, help=f"Floquet tolerance (default {DEFAULT_TOL:g})")
     p.add_argument("--strict", action="store_true", help="treat validity warnings as errors")
     _add_run_options(p)
@@ -695,12 +695,12 @@ def _zones(chart, setup):
     """Labelled unstable zones of a driveline chart with speed on x (else [])."""
     if setup is None or chart.x_name != "f0":
         return []
-    from .figures import zones
+    from .zones import grid_zones
     from .resonance import predict
 
     model = setup.base
     table = predict(model, (float(chart.x[0]), float(chart.x[-1])), k_max=2)
-    return zones(chart, table, model)
+    return grid_zones(chart, table, model)
 
 
 def _run_chart(args, out) -> int:
@@ -909,7 +909,7 @@ def _run_campbell(args, out) -> int:
 
 # ------------------------------------------------------------------ figures
 def _run_figures(args, out) -> int:
-    from .figures import DEFAULT_RESOLUTION, PANELS, make_figures
+    from .figures import PANELS, make_figures
 
     _check_common(args)
     setup = driveline_setup(args, max_axes=0, strict=args.strict)
@@ -920,18 +920,21 @@ def _run_figures(args, out) -> int:
         unknown = [p for p in panels if p not in PANELS]
         if unknown:
             raise CliError(f"unknown panel {unknown[0]!r}; choose from {' '.join(PANELS)}")
-    resolution = tuple(args.resolution) if args.resolution else DEFAULT_RESOLUTION
-    if min(resolution) < 2:
-        raise CliError(f"--resolution must be at least 2 2, got {resolution[0]} {resolution[1]}")
-    _check_work(resolution[0] * resolution[1], args, len(panels or PANELS))
+    grid = tuple(args.grid) if args.grid else None
+    if grid is not None:
+        if min(grid) < 2:
+            raise CliError(f"--grid must be at least 2 2, got {grid[0]} {grid[1]}")
+        _check_work(grid[0] * grid[1], args, len(panels or PANELS))
     t = time.perf_counter()
     with _executor(args.jobs) as ex:
-        results = make_figures(args.out, resolution, panels, model=setup.base, executor=ex, cache=args.cache,
+        results = make_figures(args.out, panels, model=setup.base, executor=ex, grid=grid, cache=args.cache,
                                progress=not args.quiet, tol=args.tol)
     seconds = time.perf_counter() - t
     if args.format == "json":
         _dump_json({"folder": args.out, "seconds": seconds, "panels": {
-            name: {"caption": r.panel.caption, "png": r.png, "text": r.text} for name, r in results.items()}}, out)
+            name: {"caption": r.panel.caption, "png": r.png, "text": r.text, "seconds": r.seconds,
+                   "zones": [[z.to_record() for z in zs] for zs in r.zones]}
+            for name, r in results.items()}}, out)
     else:
         for name, r in results.items():
             print(f"Fig. {name}: {r.text}", file=out)

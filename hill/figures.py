@@ -24,7 +24,7 @@ our choice, centred on the zones the captions name):
 9a-d    misalignment near (f_phi+f2)/2; c_d = 0.01, 0.2; same torques
 ======  ====================================================================
 
-Run ``python -m hill.figures OUTDIR [--resolution NX NY] [--panels 4d 8a]``.
+Run ``python -m hill.figures OUTDIR [--grid NX NY] [--panels 4d 8a]`` (or ``hill figures``).
 """
 
 from __future__ import annotations
@@ -37,13 +37,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .chart import StabilityChart, stability_chart
+from .chart import stability_chart
 from .models import driveline_factory
+from .models.factories import LABEL_TOLERANCE
 
-__all__ = ["PANELS", "Panel", "PanelResult", "make_figures", "zones", "main"]
+__all__ = ["PANELS", "Panel", "PanelResult", "make_figures", "draw_panel", "main"]
 
-#: Default grid (nx speeds, ny values of the other parameter) per chart.
-DEFAULT_RESOLUTION = (60, 16)
+#: Points of the whirl map (r_d values) and of the Campbell diagram (speeds) of Fig. 3.
+FIG3_POINTS = (16, 60)
 
 #: Damping values of Figs. 4 and 5, panels a-f.
 FIG45_DAMPING = (0.0, 0.0005, 0.003, 0.004, 0.008, 0.02)
@@ -93,23 +94,33 @@ class PanelResult:
     Attributes
     ----------
     panel : Panel
-    charts : tuple of StabilityChart
-        One per entry of ``panel.fixed``.
-    zones : tuple of list of dict
-        :func:`zones` of each chart.
+    boundaries : tuple of hill.trace.BoundaryList
+        The traced boundaries, one list per entry of ``panel.fixed``.
+    zones : tuple of tuple of hill.zones.Zone
+        :func:`hill.zones.traced_zones` of each overlaid chart.
+    key : tuple of hill.zones.Zone
+        One zone per label over the overlaid charts
+        (:func:`hill.zones.panel_zones`): the ids written on the panel.
+    grids : tuple of hill.chart.StabilityChart
+        The optional brute-force check layer (empty unless asked for).
     text : str
         The panel's summary.
     png : str
         Path of the figure written.
+    seconds : float
+        Wall time of the panel's computation.
     extra : dict
         Panel-specific data (Fig. 3: the whirl speeds at the plotted r_d).
     """
 
     panel: Panel
-    charts: tuple
-    zones: tuple
-    text: str
+    boundaries: tuple = ()
+    zones: tuple = ()
+    key: tuple = ()
+    grids: tuple = ()
+    text: str = ""
     png: str = ""
+    seconds: float = 0.0
     extra: dict = field(default_factory=dict)
 
 
@@ -150,114 +161,111 @@ PANELS = ("3",) + tuple(
                                           ("8", "abcd"), ("9", "abcd")) for letter in letters)
 
 
-def zones(chart: StabilityChart, table=None, model=None) -> list[dict]:
-    """Connected unstable zones of a chart, with their extent and nearest resonance.
-
-    Parameters
-    ----------
-    chart : StabilityChart
-        ``x`` must be the speed ``f0``.
-    table : hill.resonance.ResonanceTable, optional
-        Predicted resonances for the labels.
-    model : hill.models.Driveline, optional
-        For the whirl speed (a zone whose lowest row is the bottom row and
-        which reaches the whirl speed there is labelled ``"whirl"``).
-
-    Returns
-    -------
-    list of dict
-        Per zone: ``f0_lo``, ``f0_hi`` (speed extent), ``y_min`` (least value
-        of the vertical parameter inside the zone), ``f0_at_y_min`` (centre
-        of the zone on that row), ``cells``, ``label``.
-    """
-    from scipy import ndimage
-
-    lab, n = ndimage.label(chart.unstable)
-    out = []
-    f_w = np.inf
-    if model is not None:
-        try:
-            f_w = model.replace(delta=0.0, gamma=0.0, tau=0.0).whirl_speeds().f_w
-        except Exception:  # the whirl label is a convenience
-            pass
-    dx = float(np.diff(chart.x).mean()) if chart.x.size > 1 else 0.0
-    for k in range(1, n + 1):
-        iy, ix = np.nonzero(lab == k)
-        row = iy.min()
-        on_row = ix[iy == row]
-        centre = float(chart.x[on_row].mean())
-        zone = {"f0_lo": float(chart.x[ix.min()]), "f0_hi": float(chart.x[ix.max()]),
-                "y_min": float(chart.y[row]), "f0_at_y_min": centre, "cells": int(ix.size), "label": ""}
-        if row == 0 and chart.x[on_row].min() - dx <= f_w <= chart.x[on_row].max() + dx and np.isfinite(f_w):
-            zone["label"] = "whirl"
-        elif table is not None and len(table.rows):
-            row_ = min(table.rows, key=lambda r: abs(r.f0 - centre))
-            if abs(row_.f0 - centre) <= max(3 * dx, 0.04):
-                zone["label"] = f"{row_.formula}, {row_.families}"
-        out.append(zone)
-    out.sort(key=lambda z: z["f0_lo"])
-    return out
-
-
 def _zone_text(zs, y_name) -> str:
     if not zs:
         return "no unstable zone"
     unit = " deg" if y_name == "offset_deg" else " tau_max" if y_name == "tau_frac" else ""
-    parts = []
-    for z in zs:
-        label = f" [{z['label']}]" if z["label"] else ""
-        parts.append(f"f0 {z['f0_lo']:.3f}-{z['f0_hi']:.3f} from {z['y_min']:.3g}{unit}{label}")
-    return "; ".join(parts)
+    return "; ".join(f"{z.formula} ({z.families}) from {max(z.tip[1], 0.0):.3g}{unit} at f0 = {z.tip[0]:.4f}"
+                     for z in zs)
 
 
-def _compute_panel(panel: Panel, model, resolution, executor, cache, progress, tol):
+def _compute_panel(panel: Panel, model, executor, tol, grid=None, settings=None, cache=None, progress=False):
+    """Trace every overlaid chart of a panel (and, with ``grid``, compute its raster check layer)."""
     from .resonance import predict
+    from .trace import trace_boundaries
+    from .zones import traced_zones
 
-    nx, ny = resolution
-    xs = np.linspace(*panel.f0_range, nx)
-    ys = np.linspace(*panel.y_range, ny)
-    charts, zone_lists = [], []
+    traced, zone_lists, grids = [], [], []
     for i, fixed in enumerate(panel.fixed):
         factory = driveline_factory(model, x="f0", y=panel.y, **fixed)
-        sub = os.path.join(cache, f"fig{panel.name}-{i}") if cache else None
-        chart = stability_chart(factory, ("f0", xs), (panel.y, ys), executor=executor, cache=sub,
-                                progress=progress, tol=tol)
-        at = factory.model(xs[0], ys[0])[0]
-        table = predict(at, panel.f0_range, k_max=2)
-        charts.append(chart)
-        zone_lists.append(zones(chart, table, at))
-    return charts, zone_lists
+        b = trace_boundaries(factory, panel.f0_range, panel.y_range, executor=executor, tol=tol,
+                             settings=settings, progress=progress)
+        at = factory.model(panel.f0_range[0], panel.y_range[1])[0]
+        traced.append(b)
+        # the labeller names curves after rows up to LABEL_TOLERANCE past the range ends
+        lo, hi = panel.f0_range
+        reach = 2 * LABEL_TOLERANCE * max(hi, 1.0)
+        zone_lists.append(traced_zones(b, predict(at, (max(lo - reach, 1e-3), hi + reach), k_max=2)))
+        if grid is not None:
+            sub = os.path.join(cache, f"fig{panel.name}-{i}") if cache else None
+            grids.append(stability_chart(factory, ("f0", np.linspace(*panel.f0_range, grid[0])),
+                                         (panel.y, np.linspace(*panel.y_range, grid[1])), executor=executor,
+                                         cache=sub, progress=progress, tol=tol))
+    return traced, zone_lists, grids
 
 
-def _draw_panel(result_charts, panel: Panel, path: str, model):
+def _overlay_label(fixed, model) -> str:
+    parts = [f"c_d = {fixed.get('c_d', model.c_d):g}"]
+    if "tau_frac" in fixed and fixed["tau_frac"]:
+        parts.append(f"tau = {fixed['tau_frac']:g} tau_max")
+    return "unstable, " + ", ".join(parts)
+
+
+def draw_panel(result: "PanelResult", path: str | None = None, model=None):
+    """Draw a computed panel: traced regions, zone ids at their tips, the key, and the legend.
+
+    Parameters
+    ----------
+    result : PanelResult
+        From :func:`make_figures`.
+    path : str, optional
+        Write the figure there (PNG) and close it.
+    model : hill.models.Driveline, optional
+        For the overlay labels' defaults (default: the paper's parameters).
+
+    Returns
+    -------
+    (matplotlib.figure.Figure, list of matplotlib.text.Text)
+        The figure (closed if written) and every text placed on it (zone
+        ids, key lines, legend texts, title): the label-overlap check runs
+        on these.
+    """
     import matplotlib
 
-    matplotlib.use("Agg", force=False)
+    if path is not None:
+        matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
 
     from . import plotting
-    from .resonance import predict
 
-    fig, ax = plt.subplots(figsize=(7, 4))
-    styles = list(zip(["0.6", "0.35", "0.1"], ["tab:orange", "tab:blue", "k"]))
-    if len(result_charts) == 1:
-        styles = [(plotting.UNSTABLE_COLOR, None)]
-    from matplotlib.patches import Patch
+    if model is None:
+        from .models import Driveline
 
+        model = Driveline()
+    panel = result.panel
+    fig, ax = plt.subplots(figsize=(11, 4.4))
+    fig.subplots_adjust(left=0.07, right=0.58, top=0.86, bottom=0.25)
+    for chart in result.grids:
+        plotting.plot_chart(chart, ax=ax, color="0.9", label=None)
     handles = []
-    for chart, fixed, (shade, edge) in zip(result_charts, panel.fixed, styles):
-        text = f"unstable, c_d = {fixed.get('c_d', model.c_d)}"
-        plotting.plot_chart(chart, ax=ax, color=shade, alpha=0.45 if edge else 1.0, label=None,
-                            outline=edge)
-        handles.append(Patch(facecolor=shade, edgecolor=edge or shade, alpha=0.6, label=text))
-    ax.legend(handles=handles, loc="upper left", fontsize="small", framealpha=0.8)
-    plotting.mark_resonances(predict(model, panel.f0_range, k_max=2), ax=ax)
-    ax.set_title(panel.caption, fontsize="small")
-    fig.savefig(path, dpi=110, bbox_inches="tight")
-    plt.close(fig)
+    for k, (b, zs, fixed) in enumerate(zip(result.boundaries, result.zones, panel.fixed)):
+        style = plotting.OVERLAY_STYLES[min(k, len(plotting.OVERLAY_STYLES) - 1)]
+        h = plotting.plot_traced(b, ax=ax, zones=zs, style=style, label=_overlay_label(fixed, model))
+        handles.append(h)
+    families = [f for f in plotting.FAMILY_STYLES if any(z.families == f for z in result.key)]
+    for f in families:
+        color, dash = plotting.FAMILY_STYLES[f]
+        handles.append(Line2D([], [], color=color, ls=dash, lw=1.4, label=f))
+    if result.grids:
+        from matplotlib.patches import Patch
+
+        handles.append(Patch(facecolor="0.9", label="grid check (%d x %d)" % result.grids[0].shape[::-1]))
+    for z in result.key:
+        if np.isfinite(z.f0_predicted):
+            ax.axvline(z.f0_predicted, color="0.6", ls=":", lw=0.6, zorder=0)
+    legend = ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=3,
+                       fontsize="x-small", frameon=False)
+    title = ax.set_title(panel.caption, fontsize="small", pad=18)
+    texts = plotting.label_zones(ax, result.key, avoid=[legend])
+    texts += list(legend.get_texts()) + [title]
+    if path is not None:
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+    return fig, texts
 
 
-def _figure3(model, folder, resolution):
+def _figure3(model, folder):
     import matplotlib
 
     matplotlib.use("Agg", force=False)
@@ -265,11 +273,11 @@ def _figure3(model, folder, resolution):
 
     from . import plotting
 
-    r_d = np.linspace(*R_D_RANGE, max(resolution[1], 8))
+    r_d = np.linspace(*R_D_RANGE, FIG3_POINTS[0])
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     plotting.plot_whirl_map(model, r_d, ax=axes[0])
     axes[0].set_title("Fig. 3: nominal whirl map", fontsize="small")
-    plotting.plot_campbell(model, np.linspace(F0_MIN, 1.1 * model.f2, max(resolution[0], 20)), ax=axes[1])
+    plotting.plot_campbell(model, np.linspace(F0_MIN, 1.1 * model.f2, FIG3_POINTS[1]), ax=axes[1])
     axes[1].set_title("Campbell diagram (nominal system)", fontsize="small")
     path = os.path.join(folder, "fig3.png")
     fig.savefig(path, dpi=110, bbox_inches="tight")
@@ -279,33 +287,41 @@ def _figure3(model, folder, resolution):
             + ", ".join(f"r_d = {r}: f_w1 = {w.f_w1:.3f}, f_w2 = {w.f_w2:.3f}"
                         for r, w in zip((0.0, 0.75, 2.0), speeds)))
     return PanelResult(Panel("3", "Fig. 3: nominal whirl stability", "r_d", R_D_RANGE, (0, 1.1 * model.f2), ()),
-                       (), (), text, path, {"whirl_speeds": [tuple(w) for w in speeds]})
+                       text=text, png=path, extra={"whirl_speeds": [tuple(w) for w in speeds]})
 
 
-def make_figures(folder, resolution=DEFAULT_RESOLUTION, panels=None, model=None, executor=None,
-                 cache=None, progress: bool = False, tol: float = 1e-8) -> dict[str, PanelResult]:
-    """Compute the paper's Figures 3-9 and write them as PNGs with a summary.
+def make_figures(folder, panels=None, model=None, executor=None, grid=None, cache=None,
+                 progress: bool = False, tol: float = 1e-8, settings=None) -> dict[str, PanelResult]:
+    """Compute the paper's Figures 3-9 from traced boundaries and write them as PNGs with a summary.
+
+    Every chart is traced (:func:`hill.trace_boundaries`, its default
+    settings unless ``settings`` is given); the panel fills the unstable
+    regions bounded by the traced curves, overlays the panel's parameter
+    values (filled, then hatched), writes each zone's id at its tip and a
+    key beside the chart (:func:`draw_panel`).
 
     Parameters
     ----------
     folder : str or os.PathLike
         Output folder (created): ``fig<name>.png`` per panel, ``summary.md``
         and ``summary.json``.
-    resolution : (int, int)
-        Grid ``(nx, ny)`` of every chart; small values give a coarse, quick
-        version.
     panels : sequence of str, optional
         Subset of :data:`PANELS` (default: all).
     model : hill.models.Driveline, optional
         Base model (default: the paper's Sec. 4 parameters).
     executor : concurrent.futures.Executor, optional
-        Shared by all charts (default: a process pool per chart).
+        Shared by all charts (default: one process pool for the whole run).
+    grid : (int, int), optional
+        Also compute each chart on a brute-force ``nx x ny`` grid, drawn
+        faintly beneath as a check layer (default: none).
     cache : str or os.PathLike, optional
-        Directory of resumable chart caches, one sub-folder per chart.
+        Directory of resumable caches of the check grids.
     progress : bool
         Progress lines on stderr (off by default: library calls print nothing).
     tol : float
         Floquet tolerance.
+    settings : hill.TraceSettings, optional
+        Tracing settings (default: those of :func:`hill.trace_boundaries`).
 
     Returns
     -------
@@ -314,54 +330,85 @@ def make_figures(folder, resolution=DEFAULT_RESOLUTION, panels=None, model=None,
     Raises
     ------
     ValueError
-        On an unknown panel name.
+        On an unknown panel name or a bad grid.
     """
+    import time
+    from concurrent.futures import ProcessPoolExecutor
+
+    from .sweep import _die_with_parent, default_workers
+
     if model is None:
         from .models import Driveline
 
         model = Driveline()
-    folder = os.fspath(folder)
-    os.makedirs(folder, exist_ok=True)
     names = list(PANELS if panels is None else panels)
     unknown = [p for p in names if p not in PANELS]
     if unknown:
         raise ValueError(f"unknown panels {unknown}; choose from {PANELS}")
+    if grid is not None:
+        try:
+            grid = tuple(int(n) for n in grid)
+        except (TypeError, ValueError):
+            raise ValueError(f"grid must be (nx, ny) integers, got {grid!r}") from None
+        if len(grid) != 2 or min(grid) < 2:
+            raise ValueError(f"grid must be (nx, ny) with both at least 2, got {grid!r}")
+    folder = os.fspath(folder)
+    os.makedirs(folder, exist_ok=True)
     table = _panels(model)
     results: dict[str, PanelResult] = {}
-    for name in names:
-        if name == "3":
-            results[name] = _figure3(model, folder, resolution)
-            continue
-        panel = table[name]
-        charts, zs = _compute_panel(panel, model, resolution, executor, cache, progress, tol)
-        path = os.path.join(folder, f"fig{name}.png")
-        _draw_panel(charts, panel, path, model)
-        text = " | ".join(f"c_d = {fixed.get('c_d')}: {_zone_text(z, panel.y)}" for fixed, z in zip(panel.fixed, zs))
-        failed = sum(int(c.failed.sum()) for c in charts)
-        if failed:
-            text += f" ({failed} failed points, shown red)"
-        results[name] = PanelResult(panel, tuple(charts), tuple(zs), text, path)
-    _write_summary(folder, results, resolution)
+    own = executor is None and any(n != "3" for n in names)
+    if own:
+        executor = ProcessPoolExecutor(max_workers=default_workers(), initializer=_die_with_parent)
+    try:
+        for name in names:
+            t0 = time.perf_counter()
+            if name == "3":
+                results[name] = _figure3(model, folder)
+                continue
+            panel = table[name]
+            traced, zs, grids = _compute_panel(panel, model, executor, tol, grid, settings, cache, progress)
+            from .zones import panel_zones
+
+            text = " | ".join(f"{_overlay_label(fixed, model)[10:]}: {_zone_text(z, panel.y)}"
+                              for fixed, z in zip(panel.fixed, zs))
+            result = PanelResult(panel, tuple(traced), tuple(zs), panel_zones(zs), tuple(grids), text,
+                                 os.path.join(folder, f"fig{name}.png"), time.perf_counter() - t0)
+            draw_panel(result, result.png, model)
+            results[name] = result
+            _write_summary(folder, results)  # after every panel: an interrupted run keeps what it drew
+    finally:
+        if own:
+            executor.shutdown(wait=True, cancel_futures=True)
+    _write_summary(folder, results)
     return results
 
 
-def _write_summary(folder, results, resolution) -> None:
+def _write_summary(folder, results) -> None:
     lines = ["# Figures 3-9, reproduced", "",
-             f"Grid per chart: {resolution[0]} speeds x {resolution[1]} values. "
-             "Zones: speed range, least misalignment (or torque) inside the zone, nearest predicted "
-             "resonance.", ""]
+             "Traced boundaries (hill.trace_boundaries).  Zones: id on the panel, Eq. 28 formula, "
+             "families, and the tip: the least misalignment (or torque) at which the zone appears, "
+             "and its speed.", ""]
     for name, r in results.items():
         lines += [f"## Fig. {name}", "", r.panel.caption, "", f"![fig{name}](fig{name}.png)", "", r.text, ""]
+        for k, (fixed, zs) in enumerate(zip(r.panel.fixed, r.zones)):
+            if not zs:
+                continue
+            lines += [f"c_d = {fixed.get('c_d')}" + (f", tau = {fixed['tau_frac']} tau_max" if fixed.get("tau_frac") else ""),
+                      "", "| formula | kind | families | tip f0 | tip " + r.panel.y + " | f0 extent |",
+                      "| --- | --- | --- | --- | --- | --- |"]
+            lines += [f"| {z.formula} | {z.kind} | {z.families} | {z.tip[0]:.4f} | {max(z.tip[1], 0.0):.4g} "
+                      f"| {z.x_lo:.4f}-{z.x_hi:.4f} |" for z in zs]
+            lines.append("")
     with open(os.path.join(folder, "summary.md"), "w") as fh:
         fh.write("\n".join(lines))
     with open(os.path.join(folder, "summary.json"), "w") as fh:
-        json.dump({name: {"caption": r.panel.caption, "text": r.text,
-                          "zones": [list(z) for z in r.zones]} for name, r in results.items()},
-                  fh, indent=1, default=str)
+        json.dump({name: {"caption": r.panel.caption, "text": r.text, "seconds": r.seconds,
+                          "zones": [[z.to_record() for z in zs] for zs in r.zones], "extra": r.extra}
+                   for name, r in results.items()}, fh, indent=1, default=str)
 
 
 def main(argv=None) -> int:
-    """Command line: ``python -m hill.figures OUTDIR [--resolution NX NY] [--panels ...]``.
+    """Command line: ``python -m hill.figures OUTDIR [--grid NX NY] [--panels ...]``.
 
     Parameters
     ----------
@@ -375,13 +422,13 @@ def main(argv=None) -> int:
     """
     ap = argparse.ArgumentParser(prog="python -m hill.figures", description="The paper's Figures 3-9.")
     ap.add_argument("folder")
-    ap.add_argument("--resolution", nargs=2, type=int, default=list(DEFAULT_RESOLUTION), metavar=("NX", "NY"))
+    ap.add_argument("--grid", nargs=2, type=int, default=None, metavar=("NX", "NY"),
+                    help="also draw a brute-force grid beneath, as a check")
     ap.add_argument("--panels", nargs="*", default=None)
-    ap.add_argument("--cache", default=None, help="resumable cache directory")
+    ap.add_argument("--cache", default=None, help="resumable cache directory of the check grids")
     ap.add_argument("--quiet", action="store_true")
     args = ap.parse_args(argv)
-    results = make_figures(args.folder, tuple(args.resolution), args.panels, cache=args.cache,
-                           progress=not args.quiet)
+    results = make_figures(args.folder, args.panels, grid=args.grid, cache=args.cache, progress=not args.quiet)
     for name, r in results.items():
         print(f"Fig. {name}: {r.text}")
     return 0

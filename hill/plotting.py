@@ -14,7 +14,12 @@ __all__ = [
     "mark_resonances",
     "plot_whirl_map",
     "plot_campbell",
+    "plot_traced",
+    "label_zones",
+    "overlapping_texts",
     "AXIS_LABELS",
+    "FAMILY_STYLES",
+    "OVERLAY_STYLES",
 ]
 
 #: Axis labels of the driveline parameters.
@@ -38,6 +43,28 @@ FAILED_COLOR = "tab:red"
 
 #: Line colour per crossing type of a traced boundary.
 CROSSING_COLORS = {"+1": "tab:blue", "-1": "tab:green", "complex": "k"}
+
+
+#: Line colour and dash pattern per zone family (traced figures).  The
+#: colours differ in lightness as well as hue, and the dashes differ too,
+#: so that the families stay apart in greyscale print.
+FAMILY_STYLES = {
+    "bending-bending": ("#08306b", "-"),
+    "torsion-bending": ("#d94801", (0, (5, 1.5))),
+    "torsion-torsion": ("#41ab5d", (0, (1.5, 1.2))),
+    "whirl": ("#7f2704", (0, (6, 1.5, 1.5, 1.5))),
+    "unpredicted": ("0.3", (0, (3, 2))),
+    "unlabelled": ("0.5", (0, (3, 2))),
+}
+
+#: How overlaid charts of one panel (e.g. two damping values) are told
+#: apart, in the paper's way: the first filled, the next hatched, and the
+#: line width falling with each.
+OVERLAY_STYLES = (
+    {"fill": "0.78", "hatch": None, "linewidth": 1.4},
+    {"fill": None, "hatch": "////", "linewidth": 0.9},
+    {"fill": None, "hatch": "\\\\", "linewidth": 0.6},
+)
 
 
 def _axes(ax):
@@ -249,3 +276,197 @@ def plot_campbell(driveline, f0, ax=None, excitation=(2.0,)):
     unique = dict(zip(labels, handles))
     ax.legend(unique.values(), unique.keys(), fontsize="x-small", loc="upper left")
     return ax
+
+
+def plot_traced(boundaries, ax=None, zones=None, style=None, raster=(900, 300), label: str | None = None):
+    """Unstable regions of a traced chart, filled (or hatched) and bounded by the traced curves.
+
+    The fill is the classifier of the traced curves
+    (:meth:`hill.trace.BoundaryList.stable_mask`) on a raster finer than the
+    figure's pixels; the curves are drawn over it exactly as traced, in the
+    colour and dash pattern of their zone's family (:data:`FAMILY_STYLES`),
+    so that a zone narrower than a pixel still shows as its two curves.
+
+    Parameters
+    ----------
+    boundaries : hill.trace.BoundaryList
+    ax : matplotlib.axes.Axes, optional
+    zones : sequence of hill.zones.Zone, optional
+        Gives each curve its family (default: every curve ``"unpredicted"``).
+    style : dict, optional
+        One of :data:`OVERLAY_STYLES` (default the first: filled).
+    raster : (int, int)
+        Classifier raster ``(nx, ny)``.
+    label : str, optional
+        Legend entry (a patch in the overlay's style).
+
+    Returns
+    -------
+    matplotlib.patches.Patch or None
+        The legend handle, if ``label`` is given.
+    """
+    from matplotlib.patches import Patch
+
+    ax = _axes(ax)
+    style = dict(OVERLAY_STYLES[0] if style is None else style)
+    (x0, x1), (y0, y1) = boundaries.x_range, boundaries.y_range
+    x, y = np.linspace(x0, x1, int(raster[0])), np.linspace(y0, y1, int(raster[1]))
+    unstable = (~boundaries.stable_mask(x, y)).astype(float)
+    if unstable.any():
+        if style.get("fill"):
+            ax.contourf(x, y, unstable, levels=[0.5, 1.5], colors=[style["fill"]], antialiased=True)
+        if style.get("hatch"):
+            cs = ax.contourf(x, y, unstable, levels=[0.5, 1.5], colors="none", hatches=[style["hatch"]])
+            cs.set_edgecolor("0.35")
+            cs.set_linewidth(0.0)
+    family = {}
+    for z in zones or ():
+        for i in z.curves:
+            family[i] = z.families
+    for i, b in enumerate(boundaries):
+        if len(b.points) < 2:
+            continue
+        color, dash = FAMILY_STYLES.get(family.get(i, "unpredicted"), FAMILY_STYLES["unpredicted"])
+        ax.plot(b.x, b.y, color=color, ls=dash, lw=style.get("linewidth", 1.2), solid_capstyle="butt")
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+    ax.set_xlabel(AXIS_LABELS.get(boundaries.x_name, boundaries.x_name))
+    ax.set_ylabel(AXIS_LABELS.get(boundaries.y_name, boundaries.y_name))
+    if label is None:
+        return None
+    return Patch(facecolor=style.get("fill") or "white", hatch=style.get("hatch"), edgecolor="0.35", label=label)
+
+
+#: Offsets (points) tried, in order, for a zone id around its tip; past the
+#: ring of near places the id goes farther out with a leader line.
+LABEL_OFFSETS = tuple((dx, dy) for r in (5, 11, 18, 26, 36) for dx, dy in
+                      ((0, r), (r, r), (-r, r), (r, 0), (-r, 0), (r, -r), (-r, -r), (0, -r)))
+
+
+def label_zones(ax, zones, key: bool = True, fontsize: float = 7.0, avoid=()):
+    """Write each zone's id at its tip, no two overlapping, and its key beside the chart.
+
+    Each id goes to the first place of :data:`LABEL_OFFSETS` around the tip
+    where its box overlaps no id already placed, nothing in ``avoid`` and
+    does not leave the axes (a thin leader line joins ids placed away from
+    their tip); an id that finds no such place goes into a row above the
+    axes, spread so that no two touch.  The key (one line per zone: id,
+    formula, kind, families, tip) is written to the right of the axes in the
+    family colours.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+    zones : sequence of hill.zones.Zone
+    key : bool
+        Write the key.
+    fontsize : float
+    avoid : sequence of matplotlib.artist.Artist
+        Artists the ids must not cover (e.g. the legend).
+
+    Returns
+    -------
+    list of matplotlib.text.Text
+        The ids, then the key lines.
+    """
+    fig = ax.figure
+    renderer = fig.canvas.get_renderer()
+    ax_box = ax.get_window_extent(renderer)
+    taken = [a.get_window_extent(renderer).expanded(1.02, 1.1) for a in avoid]
+    texts = []
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    margin = []
+    for z in zones:
+        color = FAMILY_STYLES.get(z.families, FAMILY_STYLES["unpredicted"])[0]
+        tx = min(max(z.tip[0], x0), x1)
+        ty = min(max(z.tip[1], y0), y1)
+        placed = None
+        for dx, dy in LABEL_OFFSETS:
+            t = ax.annotate(z.id, (tx, ty), xytext=(dx, dy), textcoords="offset points", fontsize=fontsize,
+                            color=color, ha="center", va="center", fontweight="bold",
+                            bbox=dict(boxstyle="round,pad=0.15", fc="white", ec=color, lw=0.6, alpha=0.9),
+                            arrowprops=(dict(arrowstyle="-", color=color, lw=0.5, shrinkA=0, shrinkB=0)
+                                        if max(abs(dx), abs(dy)) > 11 else None),
+                            annotation_clip=False)
+            box = t.get_bbox_patch()
+            t.draw(renderer)
+            bb = box.get_window_extent(renderer) if box is not None else t.get_window_extent(renderer)
+            inside = (bb.x0 >= ax_box.x0 and bb.x1 <= ax_box.x1 and bb.y0 >= ax_box.y0 and bb.y1 <= ax_box.y1)
+            if inside and not any(bb.overlaps(o) for o in taken):
+                placed = (t, bb)
+                break
+            t.remove()
+        if placed is None:
+            margin.append((z, color, tx, ty))
+            continue
+        taken.append(placed[1])
+        texts.append(placed[0])
+    if margin:
+        texts += _margin_ids(ax, margin, fontsize, renderer, taken)
+    if key and zones:
+        texts += _zone_key(ax, zones, fontsize)
+    return texts
+
+
+def _margin_ids(ax, margin, fontsize, renderer, taken):
+    """Ids that found no place near their tips, in a row above the axes, spread apart."""
+    ax_box = ax.get_window_extent(renderer)
+    out, right = [], -np.inf
+    for z, color, tx, ty in sorted(margin, key=lambda m: m[2]):
+        px = ax.transData.transform((tx, ty))[0]
+        t = ax.annotate(z.id, (tx, ty), xytext=(px, ax_box.y1 + 4), textcoords="figure pixels", fontsize=fontsize,
+                        color=color, ha="left", va="bottom", fontweight="bold",
+                        bbox=dict(boxstyle="round,pad=0.15", fc="white", ec=color, lw=0.6),
+                        arrowprops=dict(arrowstyle="-", color=color, lw=0.4, shrinkA=0, shrinkB=0),
+                        annotation_clip=False)
+        t.draw(renderer)
+        bb = t.get_bbox_patch().get_window_extent(renderer)
+        shift = max(0.0, right + 2 - bb.x0)
+        while shift or any(bb.overlaps(o) for o in taken):
+            t.set_position((px + shift, ax_box.y1 + 4))
+            t.draw(renderer)
+            bb = t.get_bbox_patch().get_window_extent(renderer)
+            if not any(bb.overlaps(o) for o in taken) and bb.x0 > right + 1:
+                break
+            shift += max(2.0, bb.width)
+        right = bb.x1
+        taken.append(bb)
+        out.append(t)
+    return out
+
+
+def _zone_key(ax, zones, fontsize):
+    """The key beside the chart: one line per zone in its family colour."""
+    out = []
+    head = ax.text(1.02, 1.0, f"{'id':>3}  {'formula':<14}{'kind':<12}{'families':<17}tip (f0, y)",
+                   transform=ax.transAxes, fontsize=fontsize, family="monospace", va="top", ha="left")
+    out.append(head)
+    step = 1.0 / max(len(zones) + 2, 22)
+    for k, z in enumerate(zones):
+        color = FAMILY_STYLES.get(z.families, FAMILY_STYLES["unpredicted"])[0]
+        line = f"{z.id:>3}  {z.formula:<14}{z.kind:<12}{z.families:<17}{z.tip[0]:.4g}, {z.tip[1]:.3g}"
+        out.append(ax.text(1.02, 1.0 - (k + 1.3) * step, line, transform=ax.transAxes, fontsize=fontsize,
+                           family="monospace", va="top", ha="left", color=color))
+    return out
+
+
+def overlapping_texts(fig, texts) -> list[tuple[int, int]]:
+    """Pairs of texts whose drawn boxes overlap (for checking a figure's labels).
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+    texts : sequence of matplotlib.text.Text
+
+    Returns
+    -------
+    list of (int, int)
+        Index pairs into ``texts``.
+    """
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    boxes = []
+    for t in texts:
+        patch = t.get_bbox_patch()
+        boxes.append(patch.get_window_extent(renderer) if patch is not None else t.get_window_extent(renderer))
+    return [(i, j) for i in range(len(boxes)) for j in range(i + 1, len(boxes)) if boxes[i].overlaps(boxes[j])]

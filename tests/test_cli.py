@@ -272,7 +272,7 @@ def test_campbell_json(tmp_path, capsys):
 
 # ----------------------------------------------------------------- figures
 def test_figures_panel_3(tmp_path, capsys):
-    status, out, err = run(["figures", "--out", str(tmp_path), "--panels", "3", "--resolution", "12", "8",
+    status, out, err = run(["figures", "--out", str(tmp_path), "--panels", "3",
                             "--quiet", "--jobs", "1", "--format", "json"], capsys)
     assert status == 0, err
     rec = strict_json(out)

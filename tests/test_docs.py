@@ -36,6 +36,7 @@ import hill.forced
 import hill.plotting
 import hill.resonance
 import hill.trace
+import hill.zones
 
 ROOT = Path(__file__).resolve().parent.parent
 DOCS = ROOT / "docs"
@@ -44,7 +45,7 @@ DOCS = ROOT / "docs"
 BUILD_BUDGET = 60.0
 
 #: Modules whose ``__all__`` is the public API walked by the parameter test.
-PUBLIC_MODULES = (hill, floquet_ref, hill.examples, hill.models, hill.sweep, hill.figures, hill.resonance, hill.chart, hill.trace, hill.plotting, hill.forced,
+PUBLIC_MODULES = (hill, floquet_ref, hill.examples, hill.models, hill.sweep, hill.figures, hill.resonance, hill.chart, hill.trace, hill.plotting, hill.zones, hill.forced,
                   hill.cli, hill.cli_system, hill.cli_params)
 
 #: Public parameters known to be undocumented: none.  Kept as the mechanism

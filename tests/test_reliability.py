@@ -95,7 +95,7 @@ def test_system_file_duplicate_and_huge_harmonics(tmp_path):
         (["chart", "--f0", "0.3:1:3", "--offset-deg", "0:5:2", "--out", ""], "not a file name"),
         (["chart", "--f0", "0.3:1.2:100000000", "--offset-deg", "0:10:100000000"], "raise --max-points"),
         (["trace", "--f0", "0.05:4:100000", "--offset-deg", "0:10:100000"], "raise --max-points"),
-        (["figures", "--out", "figs", "--resolution", "10000", "1000"], "raise --max-points"),
+        (["figures", "--out", "figs", "--grid", "10000", "1000"], "raise --max-points"),
         (["point", "--f0", "0.5", "--eps", "1e300"], "too large or too small"),
         (["trace", "--f0", "0.5:0.6:1", "--offset-deg", "0:10"], "COUNT must be at least 2"),
     ],

@@ -83,6 +83,25 @@ def test_mathieu_unstable_classifier_against_exact_chart(mathieu_trace):
     assert np.array_equal(got[~near], unstable[~near])
 
 
+def test_mathieu_fine_raster_against_exact_chart(mathieu_trace):
+    # a raster far finer than the scan takes the scanline path of
+    # stable_mask (figures fill from it); the exact Ince-Strutt chart
+    # decides every pixel farther than 1e-3 from a curve (the chord bound
+    # of the test above)
+    q = np.linspace(Q_RANGE[0], Q_RANGE[1], 400)
+    a = np.linspace(A_RANGE[0], A_RANGE[1], 120)
+    Q, A = np.meshgrid(q, a)
+    unstable = A < _exact("a", 0, Q)
+    near = np.zeros_like(unstable)
+    for r in (1, 2, 3, 4):
+        lo, hi = np.minimum(_exact("b", r, Q), _exact("a", r, Q)), np.maximum(_exact("b", r, Q), _exact("a", r, Q))
+        unstable |= (A > lo) & (A < hi)
+    for c in MATHIEU_CURVES:
+        near |= np.abs(A - _exact(*c, Q)) < 1e-3
+    got = ~mathieu_trace.stable_mask(q, a)
+    assert np.array_equal(got[~near], unstable[~near])
+
+
 @pytest.mark.parametrize("fn,half", [(lambda q: sp.mathieu_a(0, q), False), (lambda q: sp.mathieu_b(1, q), True),
                                      (lambda q: sp.mathieu_a(1, q), True), (lambda q: sp.mathieu_b(2, q), False)])
 def test_bordered_scalar_vanishes_at_characteristic_values(fn, half):

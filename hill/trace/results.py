@@ -295,8 +295,85 @@ def crossings_parity_mask(boundaries, scan, x, y) -> np.ndarray:
     """
     x = np.asarray(x, float)
     y = np.asarray(y, float)
-    X, Y = np.meshgrid(x, y)
-    return _parity_stable(boundaries, scan, X.ravel(), Y.ravel()).reshape(y.size, x.size)
+    if x.size <= 2 * scan.x.size:
+        X, Y = np.meshgrid(x, y)
+        return _parity_stable(boundaries, scan, X.ravel(), Y.ravel()).reshape(y.size, x.size)
+    return _row_stable(boundaries, scan, x, y)
+
+
+def _row_stable(boundaries, scan, x, y) -> np.ndarray:
+    """:func:`crossings_parity_mask` on a grid much finer than the scan, by scanlines.
+
+    Along each scan column the verdict at the grid's rows is that of the
+    good scan points below and above, each flipped once per traced curve
+    that the piece of column between them crosses; along each grid row the
+    verdict at every grid point is then that of the column anchors left and
+    right of it, flipped likewise (the nearer decides where they differ).
+    The same is done with rows and columns exchanged.  Where the two
+    verdicts differ (a curve with a gap misleads one path), the full
+    classifier decides.  With a complete set of curves this is the full
+    classifier's verdict, in ``O((rows + columns) x segments)`` work instead
+    of ``O(points x segments)``: 0.1 s instead of 16 s for a 900 x 300
+    raster of Fig. 4(d).
+    """
+    x0, x1 = scan.x[0], scan.x[-1]
+    y0, y1 = scan.y[0], scan.y[-1]
+    sx, sy = (x1 - x0) or 1.0, (y1 - y0) or 1.0
+    lines = [_extend_ends(np.column_stack([(b.points[:, 0] - x0) / sx, (b.points[:, 1] - y0) / sy]))
+             for b in boundaries if len(b.points) >= 2]
+    a = np.concatenate([line[:-1] for line in lines]) if lines else np.zeros((0, 2))
+    b = np.concatenate([line[1:] for line in lines]) if lines else np.zeros((0, 2))
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    ux, uy = (x - x0) / sx, (y - y0) / sy
+    sxu, syu = (scan.x - x0) / sx, (scan.y - y0) / sy
+    good = ~np.isnan(scan.growth)
+    by_columns = _scanline_mask(a, b, sxu, syu, good, scan.stable, ux, uy)
+    by_rows = _scanline_mask(a[:, ::-1], b[:, ::-1], syu, sxu, good.T, scan.stable.T, uy, ux).T
+    out = by_columns
+    differ = by_columns != by_rows
+    if differ.any():
+        iy, ix = np.nonzero(differ)
+        out[iy, ix] = _parity_stable(boundaries, scan, x[ix], y[iy])
+    return out
+
+
+def _scanline_mask(a, b, su, sv, good, stable, u, v) -> np.ndarray:
+    """Verdicts on the grid ``u x v`` (shape (v, u)) from a scan along lines ``u == su[i]`` (see :func:`_row_stable`)."""
+    anchor = np.empty((v.size, su.size), bool)
+    anchor_ok = np.zeros(su.size, bool)
+    for i, ui in enumerate(su):
+        ok = good[:, i]
+        if ok.any():
+            anchor[:, i] = _line_vote(a, b, 0, ui, v, sv[ok], stable[ok, i])
+            anchor_ok[i] = True
+    out = np.zeros((v.size, u.size), bool)
+    if not anchor_ok.any():  # no good scan point: nothing to anchor on
+        return out
+    for j, vj in enumerate(v):
+        out[j] = _line_vote(a, b, 1, vj, u, su[anchor_ok], anchor[j, anchor_ok])
+    return out
+
+
+def _line_vote(a, b, axis, at, u, ua, va) -> np.ndarray:
+    """Verdicts at positions ``u`` along the line ``coordinate[axis] == at`` from anchors ``(ua, va)``.
+
+    The line is vertical (``x == at``, positions in ``y``) for ``axis`` 0 and
+    horizontal for 1.  Each position takes the anchors on either side
+    (sorted ``ua``), each flipped once per crossing of the segments
+    ``a``-``b`` with the line between anchor and position; the nearer
+    decides a disagreement.
+    """
+    other = 1 - axis
+    hit = (a[:, axis] > at) != (b[:, axis] > at)
+    aa, bb = a[hit], b[hit]
+    cut = np.sort(aa[:, other] + (at - aa[:, axis]) * (bb[:, other] - aa[:, other]) / (bb[:, axis] - aa[:, axis]))
+    idx = np.searchsorted(ua, u)
+    lo, hi = np.clip(idx - 1, 0, ua.size - 1), np.clip(idx, 0, ua.size - 1)  # one anchor past the ends
+    cu, ca = np.searchsorted(cut, u), np.searchsorted(cut, ua)
+    v_lo = va[lo] ^ ((cu - ca[lo]) % 2 == 1)
+    v_hi = va[hi] ^ ((cu - ca[hi]) % 2 == 1)
+    nearer_lo = np.abs(u - ua[lo]) <= np.abs(ua[hi] - u)
+    return np.where(v_lo == v_hi, v_lo, np.where(nearer_lo, v_lo, v_hi))
 
 
 def _parity_stable(boundaries, scan, x, y) -> np.ndarray:
