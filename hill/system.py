@@ -43,6 +43,14 @@ MASS_MAX_SAMPLES = 1 << 16
 #: ``s^2`` stays 1e4 above the rounding of ``M^H M``); worse goes to the SVDs.
 FLOOR_MAX_CONDITION = 1e6
 
+#: Floors tried by the Cholesky test, as fractions of the mean mass's
+#: smallest singular value (largest first: fewest samples).  The driveline at
+#: 10 deg offset and half the maximum torque dips to a quarter of the mean's
+#: (sigma_min 0.10 against 0.42), where one half failed and the sampled SVDs
+#: took 1 ms a system, a third of a traced Fig. 5 panel; an eighth certifies
+#: it with a Cholesky factorisation at 64 samples.
+FLOOR_FRACTIONS = (0.5, 0.125)
+
 #: Mass coefficients already certified (the condition over a period does not
 #: depend on omega: a chart over speed builds the same M(t) again and again),
 #: oldest first, at most this many.
@@ -346,7 +354,8 @@ class PeriodicSystem:
     def _mass_certified_by_floor(self, Mc: np.ndarray, sv: np.ndarray | None = None) -> bool:
         """Sufficient test: ``sigma_min(M(t)) >= s / 2`` for all ``t`` from Cholesky factors at samples.
 
-        With ``s`` half the mean's smallest singular value, ``M(t_i)^H
+        With ``s`` a fraction (:data:`FLOOR_FRACTIONS`, largest first) of the
+        mean's smallest singular value, ``M(t_i)^H
         M(t_i) - s^2 I`` is Cholesky-factorised at samples of spacing ``dt``
         chosen so that ``L dt / 2 <= s / 2`` (``L = omega sum |h| |M_h|_2``
         bounds ``|M'(t)|``): every factorisation succeeding proves
@@ -358,24 +367,26 @@ class PeriodicSystem:
         H = (Mc.shape[0] - 1) // 2
         if sv is None:
             sv = np.linalg.svd(Mc, compute_uv=False)  # every harmonic's singular values, (2H+1, n)
-        s = 0.5 * float(sv[H, -1])
         L = self.omega * float(sum(abs(k - H) * sv[k, 0] for k in range(Mc.shape[0])))
-        if not (s > 0 and math.isfinite(L)):
-            return False
-        need = L * self.period / s  # L (T / samples) / 2 <= s / 2
-        samples = max(16, 1 << max(0, math.ceil(math.log2(max(need, 1.0)))))
-        if samples > MASS_MAX_SAMPLES:
-            return False
-        ts = np.arange(samples) * self.period / samples
-        M = _evaluate_many(Mc, self.omega, ts)
-        G = np.conj(np.swapaxes(M, 1, 2)) @ M - (s * s) * np.eye(M.shape[1])
-        try:
-            np.linalg.cholesky(G)
-        except np.linalg.LinAlgError:
-            return False
-        upper = float(np.max(np.linalg.norm(M, axis=(1, 2)))) + 0.5 * s
-        # kept well above rounding: s^2 against eps |M|^2 in forming M^H M
-        return upper / (0.5 * s) <= min(MAX_MASS_CONDITION, FLOOR_MAX_CONDITION)
+        for fraction in FLOOR_FRACTIONS:
+            s = fraction * float(sv[H, -1])
+            if not (s > 0 and math.isfinite(L)):
+                return False
+            need = L * self.period / s  # L (T / samples) / 2 <= s / 2
+            samples = max(16, 1 << max(0, math.ceil(math.log2(max(need, 1.0)))))
+            if samples > MASS_MAX_SAMPLES:
+                return False
+            ts = np.arange(samples) * self.period / samples
+            M = _evaluate_many(Mc, self.omega, ts)
+            G = np.conj(np.swapaxes(M, 1, 2)) @ M - (s * s) * np.eye(M.shape[1])
+            try:
+                np.linalg.cholesky(G)
+            except np.linalg.LinAlgError:
+                continue
+            upper = float(np.max(np.linalg.norm(M, axis=(1, 2)))) + 0.5 * s
+            # kept well above rounding: s^2 against eps |M|^2 in forming M^H M
+            return upper / (0.5 * s) <= min(MAX_MASS_CONDITION, FLOOR_MAX_CONDITION)
+        return False
 
     @staticmethod
     def _mass_certified_by_mean(Mc: np.ndarray, sv: np.ndarray | None = None) -> bool:

@@ -113,13 +113,26 @@ def test_mass_mean_bound_is_sufficient_and_falls_back_to_sampling():
     wide = {0: np.eye(2), 1: (np.diag([0.9, -0.9]), np.zeros((2, 2)))}
     s = hill.PeriodicSystem.from_fourier(1.0, M=wide, K=np.eye(2))
     assert not PeriodicSystem._mass_certified_by_mean(s.coefficients["M"])
-    # the floor needs sigma_min(M(t)) > sigma_min(M_0) / 2 = 0.5 everywhere: not here (0.1) ...
+    # the floors need sigma_min(M(t)) > sigma_min(M_0) / 2 = 0.5 or, failing that, > / 8 = 0.125
+    # at every sample: not here (0.1 at t = 0) ...
     assert not s._mass_certified_by_floor(s.coefficients["M"])
     # ... but here (1 - 0.45 = 0.55), where the Frobenius sum of the mean test is 1.35 > 1
     nine = {0: np.eye(9), 1: (0.45 * np.diag((-1.0) ** np.arange(9)), np.zeros((9, 9)))}
     s9 = hill.PeriodicSystem.from_fourier(1.0, M=nine, K=np.eye(9))
     assert not PeriodicSystem._mass_certified_by_mean(s9.coefficients["M"])
     assert s9._mass_certified_by_floor(s9.coefficients["M"])
+    # the driveline at 9.9 deg and half the maximum torque dips to a quarter of its mean's
+    # sigma_min: the eighth floor certifies it, and what it proves (sigma_min(M(t)) >= s / 2)
+    # holds on a dense sampling
+    from hill.models import Driveline, driveline_factory
+
+    d = driveline_factory(Driveline(c_d=0.003), x="f0", y="offset_deg", tau_frac=0.5)(1.0, 9.9)
+    Md = d.coefficients["M"]
+    assert d._mass_certified_by_floor(Md)
+    sv = np.linalg.svd(_evaluate_many(Md, d.omega, np.linspace(0, d.period, 4001)), compute_uv=False)
+    mean_min = np.linalg.svd(Md, compute_uv=False)[1, -1]
+    assert sv[:, -1].min() < 0.5 * mean_min  # the half floor could not have certified it
+    assert sv[:, -1].min() >= 0.125 * mean_min / 2
     with pytest.raises(ValueError, match="singular"):
         hill.PeriodicSystem.from_fourier(1.0, M={0: np.eye(2), 1: (np.diag([1.0, 0.5]), np.zeros((2, 2)))},
                                          K=np.eye(2))
