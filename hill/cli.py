@@ -679,6 +679,24 @@ def _chart_csv(chart, path) -> None:
                             bool(chart.failed[iy, ix])])
 
 
+def _plot_traced(traced, path, setup, title) -> None:
+    """The PNG of ``hill trace``: the layout of ``hill figures`` (ids, key, family colours)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from .plotting import traced_figure
+    from .zones import panel_zones, traced_zones
+
+    table = None
+    if setup is not None and "f0" in (traced.x_name, traced.y_name):
+        from .resonance import predict
+
+        lo, hi = traced.x_range if traced.x_name == "f0" else traced.y_range
+        table = predict(setup.base, (max(lo, 1e-3), hi), k_max=2)
+    zones = traced_zones(traced, table)
+    traced_figure([traced], [zones], panel_zones([zones]), ["unstable (traced)"], title, path=path)
+
+
 def _plot(draw, path) -> None:
     import matplotlib
 
@@ -767,8 +785,9 @@ def _run_trace(args, out) -> int:
     if args.system:
         _no_driveline_options(args, "trace")
         factory, (xn, xr), (yn, yr) = _system_axes(args)
+        setup = None
     else:
-        factory, (xn, xr), (yn, yr), _ = _driveline_axes(args, "trace")
+        factory, (xn, xr), (yn, yr), setup = _driveline_axes(args, "trace")
     scan = (xr.count or TraceSettings.scan[0], yr.count or TraceSettings.scan[1])
     _check_work(scan[0] * scan[1], args)
     x_range = (min(xr.start, xr.stop), max(xr.start, xr.stop))
@@ -803,9 +822,8 @@ def _run_trace(args, out) -> int:
                "timings": traced.timings, "boundaries": lines, "files": files, "scan": scan}
     with open(files["json"], "w") as fh:
         _dump_json(summary, fh)
-    _plot(lambda ax: traced.scan.plot(ax=ax, boundaries=traced,
-                                      title=f"{len(traced)} traced boundaries ({traced.evaluations} evaluations)"),
-          files["png"])
+    _plot_traced(traced, files["png"], setup=setup,
+                 title=f"{len(traced)} traced boundaries ({traced.evaluations} evaluations)")
     if args.format == "json":
         _dump_json(summary, out)
     else:

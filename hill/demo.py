@@ -152,12 +152,20 @@ def fig4d(out: Path, grid=CHART_GRID, progress: bool = True, trace=True):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(9, 4.5))
-    plotting.plot_chart(chart, ax=ax, resonances=marks, boundaries=boundaries or None,
-                        title="Fig. 4(d): tau = 0, c_d = 0.004 (Hill's method, %d x %d grid)" % grid)
-    fig.tight_layout()
-    fig.savefig(out / "fig4d.png", dpi=120)
-    plt.close(fig)
+    if boundaries:
+        from .zones import panel_zones, traced_zones
+
+        zones = traced_zones(boundaries, table)
+        plotting.traced_figure([boundaries], [zones], panel_zones([zones]), ["unstable (traced), c_d = 0.004"],
+                               "Fig. 4(d): tau = 0, c_d = 0.004 (traced boundaries; %d x %d grid beneath)" % grid,
+                               grids=[chart], path=out / "fig4d.png")
+    else:
+        fig, ax = plt.subplots(figsize=(9, 4.5))
+        plotting.plot_chart(chart, ax=ax, resonances=marks,
+                            title="Fig. 4(d): tau = 0, c_d = 0.004 (Hill's method, %d x %d grid)" % grid)
+        fig.tight_layout()
+        fig.savefig(out / "fig4d.png", dpi=120)
+        plt.close(fig)
     (out / "resonances.md").write_text(table.to_markdown() + "\n")
     return chart, table, boundaries
 

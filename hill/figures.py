@@ -202,7 +202,7 @@ def _overlay_label(fixed, model) -> str:
 
 
 def draw_panel(result: "PanelResult", path: str | None = None, model=None):
-    """Draw a computed panel: traced regions, zone ids at their tips, the key, and the legend.
+    """Draw a computed panel (:func:`hill.plotting.traced_figure`), and write it.
 
     Parameters
     ----------
@@ -220,49 +220,15 @@ def draw_panel(result: "PanelResult", path: str | None = None, model=None):
         ids, key lines, legend texts, title): the label-overlap check runs
         on these.
     """
-    import matplotlib
-
-    if path is not None:
-        matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-    from matplotlib.lines import Line2D
-
-    from . import plotting
+    from .plotting import traced_figure
 
     if model is None:
         from .models import Driveline
 
         model = Driveline()
-    panel = result.panel
-    fig, ax = plt.subplots(figsize=(11, 4.4))
-    fig.subplots_adjust(left=0.07, right=0.58, top=0.86, bottom=0.25)
-    for chart in result.grids:
-        plotting.plot_chart(chart, ax=ax, color="0.9", label=None)
-    handles = []
-    for k, (b, zs, fixed) in enumerate(zip(result.boundaries, result.zones, panel.fixed)):
-        style = plotting.OVERLAY_STYLES[min(k, len(plotting.OVERLAY_STYLES) - 1)]
-        h = plotting.plot_traced(b, ax=ax, zones=zs, style=style, label=_overlay_label(fixed, model))
-        handles.append(h)
-    families = [f for f in plotting.FAMILY_STYLES if any(z.families == f for z in result.key)]
-    for f in families:
-        color, dash = plotting.FAMILY_STYLES[f]
-        handles.append(Line2D([], [], color=color, ls=dash, lw=1.4, label=f))
-    if result.grids:
-        from matplotlib.patches import Patch
-
-        handles.append(Patch(facecolor="0.9", label="grid check (%d x %d)" % result.grids[0].shape[::-1]))
-    for z in result.key:
-        if np.isfinite(z.f0_predicted):
-            ax.axvline(z.f0_predicted, color="0.6", ls=":", lw=0.6, zorder=0)
-    legend = ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=3,
-                       fontsize="x-small", frameon=False)
-    title = ax.set_title(panel.caption, fontsize="small", pad=18)
-    texts = plotting.label_zones(ax, result.key, avoid=[legend])
-    texts += list(legend.get_texts()) + [title]
-    if path is not None:
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-    return fig, texts
+    labels = [_overlay_label(fixed, model) for fixed in result.panel.fixed]
+    return traced_figure(result.boundaries, result.zones, result.key, labels, result.panel.caption,
+                         grids=result.grids, path=path)
 
 
 def _figure3(model, folder):

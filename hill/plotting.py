@@ -15,6 +15,7 @@ __all__ = [
     "plot_whirl_map",
     "plot_campbell",
     "plot_traced",
+    "traced_figure",
     "label_zones",
     "overlapping_texts",
     "AXIS_LABELS",
@@ -470,3 +471,65 @@ def overlapping_texts(fig, texts) -> list[tuple[int, int]]:
         patch = t.get_bbox_patch()
         boxes.append(patch.get_window_extent(renderer) if patch is not None else t.get_window_extent(renderer))
     return [(i, j) for i in range(len(boxes)) for j in range(i + 1, len(boxes)) if boxes[i].overlaps(boxes[j])]
+
+
+def traced_figure(boundaries, zones, key, labels, title: str = "", grids=(), path=None, figsize=(11, 4.4)):
+    """A whole traced chart: overlaid regions, zone ids at their tips, key, legend.
+
+    The layout of ``hill figures``, ``hill trace`` and the demo's Fig. 4(d):
+    the axes on the left, the zone key to their right, the legend (overlays
+    and families) below.
+
+    Parameters
+    ----------
+    boundaries : sequence of hill.trace.BoundaryList
+        One per overlaid chart (drawn in :data:`OVERLAY_STYLES` order).
+    zones : sequence of sequence of hill.zones.Zone
+        :func:`hill.zones.traced_zones` of each.
+    key : sequence of hill.zones.Zone
+        The ids to write (:func:`hill.zones.panel_zones`).
+    labels : sequence of str
+        Legend entry of each overlay.
+    title : str
+    grids : sequence of hill.chart.StabilityChart
+        Brute-force check layers, drawn faintly beneath.
+    path : str, optional
+        Write the figure there (PNG, 110 dpi) and close it.
+    figsize : (float, float)
+
+    Returns
+    -------
+    (matplotlib.figure.Figure, list of matplotlib.text.Text)
+        The figure and every text on it (ids, key lines, legend texts,
+        title), for :func:`overlapping_texts`.
+    """
+    import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    fig, ax = plt.subplots(figsize=figsize)
+    fig.subplots_adjust(left=0.07, right=0.58, top=0.86, bottom=0.25)
+    for chart in grids:
+        plot_chart(chart, ax=ax, color="0.9", label=None)
+    handles = []
+    for k, (b, zs, label) in enumerate(zip(boundaries, zones, labels)):
+        style = OVERLAY_STYLES[min(k, len(OVERLAY_STYLES) - 1)]
+        handles.append(plot_traced(b, ax=ax, zones=zs, style=style, label=label))
+    for f in FAMILY_STYLES:
+        if any(z.families == f for z in key):
+            color, dash = FAMILY_STYLES[f]
+            handles.append(Line2D([], [], color=color, ls=dash, lw=1.4, label=f))
+    if len(grids):
+        handles.append(Patch(facecolor="0.9", label="grid check, %d x %d" % grids[0].shape[::-1]))
+    for z in key:
+        if np.isfinite(z.f0_predicted):
+            ax.axvline(z.f0_predicted, color="0.6", ls=":", lw=0.6, zorder=0)
+    legend = ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=3,
+                       fontsize="x-small", frameon=False)
+    head = ax.set_title(title, fontsize="small", pad=18)
+    texts = label_zones(ax, key, avoid=[legend])
+    texts += list(legend.get_texts()) + [head]
+    if path is not None:
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+    return fig, texts
