@@ -30,9 +30,17 @@ Run ``python -m hill.figures OUTDIR [--grid NX NY] [--panels 4d 8a]`` (or ``hill
 from __future__ import annotations
 
 import argparse
+import contextlib
+import hashlib
 import json
 import os
+import pickle
 import sys
+import tempfile
+import time
+import warnings
+from concurrent.futures import ProcessPoolExecutor, as_completed
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -169,29 +177,79 @@ def _zone_text(zs, y_name) -> str:
                      for z in zs)
 
 
-def _compute_panel(panel: Panel, model, executor, tol, grid=None, settings=None, cache=None, progress=False):
-    """Trace every overlaid chart of a panel (and, with ``grid``, compute its raster check layer)."""
+def _trace_chart(model, panel: Panel, fixed: dict, tol, settings=None, grid=None, executor=None,
+                 progress=False):
+    """One chart of a panel: traced boundaries, its zones, and the optional grid check layer.
+
+    With ``executor`` None the chart is traced in this process alone (the
+    task of a pool that runs whole charts side by side).
+    """
     from .resonance import predict
+    from ._threads import blas_threads_for
+    from .sweep import SerialExecutor
     from .trace import trace_boundaries
     from .zones import traced_zones
 
-    traced, zone_lists, grids = [], [], []
-    for i, fixed in enumerate(panel.fixed):
-        factory = driveline_factory(model, x="f0", y=panel.y, **fixed)
-        b = trace_boundaries(factory, panel.f0_range, panel.y_range, executor=executor, tol=tol,
+    alone = executor is None
+    ex = SerialExecutor() if alone else executor
+    factory = driveline_factory(model, x="f0", y=panel.y, **fixed)
+    with blas_threads_for(0) if alone else contextlib.nullcontext():
+        b = trace_boundaries(factory, panel.f0_range, panel.y_range, executor=ex, tol=tol,
                              settings=settings, progress=progress)
-        at = factory.model(panel.f0_range[0], panel.y_range[1])[0]
-        traced.append(b)
-        # the labeller names curves after rows up to LABEL_TOLERANCE past the range ends
-        lo, hi = panel.f0_range
-        reach = 2 * LABEL_TOLERANCE * max(hi, 1.0)
-        zone_lists.append(traced_zones(b, predict(at, (max(lo - reach, 1e-3), hi + reach), k_max=2)))
+        g = None
         if grid is not None:
-            sub = os.path.join(cache, f"fig{panel.name}-{i}") if cache else None
-            grids.append(stability_chart(factory, ("f0", np.linspace(*panel.f0_range, grid[0])),
-                                         (panel.y, np.linspace(*panel.y_range, grid[1])), executor=executor,
-                                         cache=sub, progress=progress, tol=tol))
-    return traced, zone_lists, grids
+            g = stability_chart(factory, ("f0", np.linspace(*panel.f0_range, grid[0])),
+                                (panel.y, np.linspace(*panel.y_range, grid[1])), executor=ex,
+                                progress=progress, tol=tol)
+    at = factory.model(panel.f0_range[0], panel.y_range[1])[0]
+    # the labeller names curves after rows up to LABEL_TOLERANCE past the range ends
+    lo, hi = panel.f0_range
+    reach = 2 * LABEL_TOLERANCE * max(hi, 1.0)
+    zones = traced_zones(b, predict(at, (max(lo - reach, 1e-3), hi + reach), k_max=2))
+    return b, zones, g
+
+
+def _chart_key(model, panel: Panel, fixed: dict, tol, settings, grid) -> str:
+    """Hash of everything a traced chart depends on (its cache file's name)."""
+    h = hashlib.sha256()
+    h.update(pickle.dumps((model, panel.y, panel.y_range, panel.f0_range, sorted(fixed.items()), float(tol),
+                           settings, grid, CACHE_VERSION), protocol=4))
+    return h.hexdigest()[:20]
+
+
+#: Version of the traced-chart cache files (bumped when their content changes).
+CACHE_VERSION = 1
+
+
+def _cached(cache, key):
+    """A traced chart from the cache folder, or None (a damaged file is recomputed)."""
+    if not cache:
+        return None
+    path = os.path.join(cache, f"{key}.trace.pkl")
+    if not os.path.exists(path):
+        return None
+    try:
+        with open(path, "rb") as fh:
+            return pickle.load(fh)
+    except Exception as exc:  # a damaged or foreign file: recompute, say so
+        warnings.warn(f"ignoring unreadable cache file {path}: {exc}", RuntimeWarning, stacklevel=3)
+        return None
+
+
+def _store(cache, key, value) -> None:
+    """Write a traced chart to the cache folder atomically."""
+    if not cache:
+        return
+    os.makedirs(cache, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=cache, prefix=".tmp-", suffix=".pkl")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            pickle.dump(value, fh, protocol=4)
+        os.replace(tmp, os.path.join(cache, f"{key}.trace.pkl"))
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
 
 
 def _overlay_label(fixed, model) -> str:
@@ -264,7 +322,11 @@ def make_figures(folder, panels=None, model=None, executor=None, grid=None, cach
     settings unless ``settings`` is given); the panel fills the unstable
     regions bounded by the traced curves, overlays the panel's parameter
     values (filled, then hatched), writes each zone's id at its tip and a
-    key beside the chart (:func:`draw_panel`).
+    key beside the chart (:func:`draw_panel`).  With at least as many charts
+    as workers, whole charts are traced side by side (one per worker, each
+    serially); otherwise each chart's tracing uses the pool.  The summary is
+    rewritten after every finished panel, and with ``cache`` every traced
+    chart is kept, so an interrupted run resumes where it stopped.
 
     Parameters
     ----------
@@ -276,12 +338,15 @@ def make_figures(folder, panels=None, model=None, executor=None, grid=None, cach
     model : hill.models.Driveline, optional
         Base model (default: the paper's Sec. 4 parameters).
     executor : concurrent.futures.Executor, optional
-        Shared by all charts (default: one process pool for the whole run).
+        Runs the charts, or each chart's scan and certifications (default:
+        one process pool over all cores for the whole run, shut down on
+        return).
     grid : (int, int), optional
         Also compute each chart on a brute-force ``nx x ny`` grid, drawn
         faintly beneath as a check layer (default: none).
     cache : str or os.PathLike, optional
-        Directory of resumable caches of the check grids.
+        Folder that keeps every traced chart (with its grid), named by a
+        hash of all it depends on; a rerun takes them from there.
     progress : bool
         Progress lines on stderr (off by default: library calls print nothing).
     tol : float
@@ -298,10 +363,8 @@ def make_figures(folder, panels=None, model=None, executor=None, grid=None, cach
     ValueError
         On an unknown panel name or a bad grid.
     """
-    import time
-    from concurrent.futures import ProcessPoolExecutor
-
-    from .sweep import _die_with_parent, default_workers
+    from .sweep import SerialExecutor, _die_with_parent, default_workers
+    from .zones import panel_zones
 
     if model is None:
         from .models import Driveline
@@ -320,33 +383,77 @@ def make_figures(folder, panels=None, model=None, executor=None, grid=None, cach
             raise ValueError(f"grid must be (nx, ny) with both at least 2, got {grid!r}")
     folder = os.fspath(folder)
     os.makedirs(folder, exist_ok=True)
+    cache = os.fspath(cache) if cache else None
     table = _panels(model)
-    results: dict[str, PanelResult] = {}
-    own = executor is None and any(n != "3" for n in names)
+    charts = [(name, i) for name in names if name != "3" for i in range(len(table[name].fixed))]
+    own = executor is None and bool(charts)
     if own:
-        executor = ProcessPoolExecutor(max_workers=default_workers(), initializer=_die_with_parent)
-    try:
+        workers = default_workers()
+        executor = (SerialExecutor() if workers == 1
+                    else ProcessPoolExecutor(max_workers=workers, initializer=_die_with_parent))
+    else:
+        workers = getattr(executor, "_max_workers", None) or 1
+    # whole charts side by side, one per worker, when there are enough of
+    # them: the tracer alone keeps two cores about 65% busy (it follows
+    # curves in this process while the pool certifies)
+    side_by_side = (workers > 1 and len(charts) >= workers and executor is not None
+                    and not isinstance(executor, SerialExecutor))
+    done: dict = {}
+    results: dict[str, PanelResult] = {}
+
+    def finish_panels():
         for name in names:
-            t0 = time.perf_counter()
-            if name == "3":
-                results[name] = _figure3(model, folder)
+            if name in results or name == "3":
                 continue
             panel = table[name]
-            traced, zs, grids = _compute_panel(panel, model, executor, tol, grid, settings, cache, progress)
-            from .zones import panel_zones
-
+            if not all((name, i) in done for i in range(len(panel.fixed))):
+                continue
+            parts = [done[(name, i)] for i in range(len(panel.fixed))]
+            traced = tuple(p[0] for p in parts)
+            zs = tuple(p[1] for p in parts)
+            grids = tuple(p[2] for p in parts if p[2] is not None)
             text = " | ".join(f"{_overlay_label(fixed, model)[10:]}: {_zone_text(z, panel.y)}"
                               for fixed, z in zip(panel.fixed, zs))
-            result = PanelResult(panel, tuple(traced), tuple(zs), panel_zones(zs), tuple(grids), text,
-                                 os.path.join(folder, f"fig{name}.png"), time.perf_counter() - t0)
+            result = PanelResult(panel, traced, zs, panel_zones(zs), grids, text,
+                                 os.path.join(folder, f"fig{name}.png"),
+                                 sum(b.timings["wall"] for b in traced))
             draw_panel(result, result.png, model)
             results[name] = result
-            _write_summary(folder, results)  # after every panel: an interrupted run keeps what it drew
+        _write_summary(folder, {n: results[n] for n in names if n in results})  # kept after every panel
+
+    try:
+        if "3" in names:
+            t0 = time.perf_counter()
+            results["3"] = _figure3(model, folder)
+            results["3"] = dataclasses.replace(results["3"], seconds=time.perf_counter() - t0)
+        keys = {c: _chart_key(model, table[c[0]], table[c[0]].fixed[c[1]], tol, settings, grid) for c in charts}
+        for c in charts:
+            hit = _cached(cache, keys[c])
+            if hit is not None:
+                done[c] = hit
+        todo = [c for c in charts if c not in done]
+        if side_by_side:
+            futures = {executor.submit(_trace_chart, model, table[c[0]], table[c[0]].fixed[c[1]], tol, settings,
+                                       grid): c for c in todo}
+            for fut in as_completed(futures):
+                c = futures[fut]
+                done[c] = fut.result()
+                _store(cache, keys[c], done[c])
+                if progress:
+                    print(f"fig {c[0]} chart {c[1] + 1}: traced in {done[c][0].timings['wall']:.1f} s",
+                          file=sys.stderr, flush=True)
+                finish_panels()
+        else:
+            for c in todo:
+                done[c] = _trace_chart(model, table[c[0]], table[c[0]].fixed[c[1]], tol, settings, grid,
+                                       executor=executor, progress=progress)
+                _store(cache, keys[c], done[c])
+                finish_panels()
+        finish_panels()
     finally:
         if own:
             executor.shutdown(wait=True, cancel_futures=True)
-    _write_summary(folder, results)
-    return results
+    return {n: results[n] for n in names if n in results}
 
 
 def _write_summary(folder, results) -> None:

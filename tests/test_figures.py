@@ -143,10 +143,26 @@ def test_traced_zones_group_by_label_and_find_tips():
     assert [z.id for z in key] == [str(k + 1) for k in range(len(key))]
 
 
-def test_make_figures_with_a_grid_check_layer(tmp_path):
+def test_make_figures_with_a_grid_check_layer_and_a_cache(tmp_path, monkeypatch):
     # the brute-force raster is optional and drawn beneath; the zones come
-    # from the traced curves either way
-    r = make_figures(tmp_path, panels=["6b"], grid=(8, 3))["6b"]
+    # from the traced curves either way.  With a cache, a rerun (an
+    # interrupted run resumed) takes every traced chart from it
+    import hill.figures
+
+    cache = tmp_path / "cache"
+    r = make_figures(tmp_path, panels=["6b"], grid=(8, 3), cache=cache)["6b"]
     assert len(r.grids) == 2 and r.grids[0].shape == (3, 8)
     assert (tmp_path / "fig6b.png").stat().st_size > 1000
     assert isinstance(r.boundaries[0], hill.BoundaryList)
+    assert len(list(cache.glob("*.trace.pkl"))) == 2
+
+    def no_tracing(*args, **kwargs):
+        raise AssertionError("traced again despite the cache")
+
+    monkeypatch.setattr(hill.figures, "_trace_chart", no_tracing)
+    again = make_figures(tmp_path, panels=["6b"], grid=(8, 3), cache=cache, executor=hill.sweep.SerialExecutor())["6b"]
+    for a, b in zip(r.boundaries, again.boundaries):
+        assert len(a) == len(b) and all(np.array_equal(p.points, q.points) for p, q in zip(a, b))
+    # another grid is another chart: not taken from the cache
+    with pytest.raises(AssertionError, match="traced again"):
+        make_figures(tmp_path, panels=["6b"], grid=(9, 3), cache=cache, executor=hill.sweep.SerialExecutor())
