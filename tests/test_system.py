@@ -147,3 +147,27 @@ def test_remembered_mass_certificate_is_for_that_mass_only():
     bad = {0: np.eye(2), 1: (np.diag([0.5, 1.0]), np.zeros((2, 2)))}
     with pytest.raises(ValueError, match="singular"):
         hill.PeriodicSystem.from_fourier(1.0, M=bad, K=np.eye(2))
+
+
+def test_mass_check_bisects_to_a_dip_and_refuses_a_singular_mass():
+    # The driveline at tau = tau_max (the edge of its validity, Figs. 8d, 9d):
+    # at 8 deg offset M(t) dips but stays regular; at 9 deg det M(t) changes
+    # sign within the period, so M(t) is singular somewhere, whatever the
+    # samples.  The check must accept the first and refuse the second; an
+    # independent dense sampling decides which is which.
+    from hill.models import Driveline, driveline_factory
+    from hill.system import MAX_MASS_CONDITION, _evaluate_many
+
+    f = driveline_factory(Driveline(), x="f0", y="offset_deg", tau_frac=1.0)
+    regular = f(0.55, 8.0)
+    ts = np.linspace(0.0, regular.period, 20001)
+    sv = np.linalg.svd(_evaluate_many(regular.coefficients["M"], regular.omega, ts), compute_uv=False)
+    assert sv[:, -1].min() > 0 and (sv[:, 0] / sv[:, -1]).max() <= MAX_MASS_CONDITION
+    with pytest.raises(ValueError, match="singular"):
+        f(0.55, 9.0)
+    # the same mass, evaluated without the check: det M(t) changes sign
+    model, f0 = f.model(0.55, 9.0)
+    M0, Mc, Ms = (model._combine(model._grouped[("M", key)].items(), f0) for key in (0, "c", "s"))
+    t = np.linspace(0.0, np.pi / f0, 20001)
+    det = np.linalg.det(M0 + np.cos(2 * f0 * t)[:, None, None] * Mc + np.sin(2 * f0 * t)[:, None, None] * Ms)
+    assert det.min() < 0 < det.max()
