@@ -51,6 +51,16 @@ from .models.factories import LABEL_TOLERANCE
 
 __all__ = ["PANELS", "Panel", "PanelResult", "make_figures", "draw_panel", "main"]
 
+#: Largest Hill truncation of the figures' analyses.  The driveline needs at
+#: most 8 harmonics for 1e-8 on every panel except near the edge of Figs. 8d
+#: and 9d (tau = tau_max), where M(t) comes close to singular (det M(t)
+#: changes sign from about 9 deg) and the series converges ever more slowly
+#: (15 harmonics at 7.5 deg).  Uncapped, those points grew to the 2400-row
+#: default limit and Fig. 8d took 398 s for one chart, 360 s of it in 45
+#: analyses that still did not converge; capped here they are reported
+#: unconverged (flagged, not hidden) after at most an 882-row matrix: 73 s.
+FIGURE_MAX_HARMONICS = 24
+
 #: Points of the whirl map (r_d values) and of the Campbell diagram (speeds) of Fig. 3.
 FIG3_POINTS = (16, 60)
 
@@ -194,13 +204,14 @@ def _trace_chart(model, panel: Panel, fixed: dict, tol, settings=None, grid=None
     ex = SerialExecutor() if alone else executor
     factory = driveline_factory(model, x="f0", y=panel.y, **fixed)
     with blas_threads_for(0) if alone else contextlib.nullcontext():
+        options = {"max_harmonics": FIGURE_MAX_HARMONICS}
         b = trace_boundaries(factory, panel.f0_range, panel.y_range, executor=ex, tol=tol,
-                             settings=settings, progress=progress)
+                             settings=settings, progress=progress, options=options)
         g = None
         if grid is not None:
             g = stability_chart(factory, ("f0", np.linspace(*panel.f0_range, grid[0])),
                                 (panel.y, np.linspace(*panel.y_range, grid[1])), executor=ex,
-                                progress=progress, tol=tol)
+                                progress=progress, tol=tol, options=options)
     at = factory.model(panel.f0_range[0], panel.y_range[1])[0]
     # the labeller names curves after rows up to LABEL_TOLERANCE past the range ends
     lo, hi = panel.f0_range
@@ -218,7 +229,7 @@ def _chart_key(model, panel: Panel, fixed: dict, tol, settings, grid) -> str:
 
 
 #: Version of the traced-chart cache files (bumped when their content changes).
-CACHE_VERSION = 1
+CACHE_VERSION = 2
 
 
 def _cached(cache, key):
@@ -413,7 +424,9 @@ def make_figures(folder, panels=None, model=None, executor=None, grid=None, cach
             zs = tuple(p[1] for p in parts)
             grids = tuple(p[2] for p in parts if p[2] is not None)
             text = " | ".join(f"{_overlay_label(fixed, model)[10:]}: {_zone_text(z, panel.y)}"
-                              for fixed, z in zip(panel.fixed, zs))
+                              + (f" ({b.info['unconverged']} analyses not converged at "
+                                 f"{FIGURE_MAX_HARMONICS} harmonics)" if b.info.get("unconverged") else "")
+                              for fixed, z, b in zip(panel.fixed, zs, traced))
             result = PanelResult(panel, traced, zs, panel_zones(zs), grids, text,
                                  os.path.join(folder, f"fig{name}.png"),
                                  sum(b.timings["wall"] for b in traced))
