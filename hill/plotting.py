@@ -492,7 +492,9 @@ def traced_figure(boundaries, zones, key, labels, title: str = "", grids=(), pat
         Legend entry of each overlay.
     title : str
     grids : sequence of hill.chart.StabilityChart
-        Brute-force check layers, drawn faintly beneath.
+        Brute-force check layers (one per overlay, in order), drawn faintly
+        beneath, with a cross at every grid point whose verdict the traced
+        regions contradict.
     path : str, optional
         Write the figure there (PNG, 110 dpi) and close it.
     figsize : (float, float)
@@ -521,6 +523,16 @@ def traced_figure(boundaries, zones, key, labels, title: str = "", grids=(), pat
             handles.append(Line2D([], [], color=color, ls=dash, lw=1.4, label=f))
     if len(grids):
         handles.append(Patch(facecolor="0.9", label="grid check, %d x %d" % grids[0].shape[::-1]))
+        # the check made visible: grid points whose verdict the traced regions contradict
+        wrong = 0
+        for b, chart in zip(boundaries, grids):
+            differ = (b.stable_mask(chart.x, chart.y) != chart.stable) & ~chart.failed
+            iy, ix = np.nonzero(differ)
+            wrong += iy.size
+            if iy.size:
+                ax.plot(np.asarray(chart.x)[ix], np.asarray(chart.y)[iy], "x", color=FAILED_COLOR, ms=4, mew=0.8)
+        handles.append(Line2D([], [], ls="none", marker="x", color=FAILED_COLOR, ms=4,
+                              label=f"grid verdict differs ({wrong})"))
     for z in key:
         if np.isfinite(z.f0_predicted):
             ax.axvline(z.f0_predicted, color="0.6", ls=":", lw=0.6, zorder=0)
