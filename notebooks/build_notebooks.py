@@ -221,7 +221,7 @@ import hill
 from hill import plotting
 from hill.chart import stability_chart
 from hill.models import driveline_factory
-from hill.figures import zones
+from hill.zones import panel_zones, traced_zones
 from hill.resonance import predict
 
 model = hill.Driveline()            # the paper's Sec. 4 parameters
@@ -258,45 +258,39 @@ axes[0].set_title("nominal whirl map")
 plotting.plot_campbell(model, np.linspace(0.05, 4.4, 40), ax=axes[1])
 axes[1].set_title("Campbell diagram");"""),
     ("md", """\
-## A misalignment chart (Fig. 4(d), coarse)
+## A misalignment chart (part of Fig. 4(d)), traced
 
 Offset misalignment (`delta = -gamma`) from 0 to 10 degrees against speed, `c_d = 0.004`,
 no torque, over the speeds from just below the first torsion-bending zone to the
-`(f1+f2)/4` zone.  The grid is coarse so that the notebook runs in seconds; `hill chart` or
-`hill figures` draw the full range (up to `f2`, with whirl above `f_w`) at full
-resolution."""),
+`(f1+f2)/4` zone.  `hill.trace_boundaries` follows every stability boundary (the curve on
+which a Floquet multiplier sits on the unit circle) and certifies its points with full
+analyses; `hill figures` draws the paper's full panels the same way."""),
     ("py", """\
-f0 = np.linspace(0.45, 1.35, 37)
-offset = np.linspace(0.0, 10.0, 5)
+f0_range, offset_range = (0.45, 1.35), (0.0, 10.0)
 factory = driveline_factory(model.replace(c_d=0.004), x="f0", y="offset_deg")
-chart = stability_chart(factory, ("f0", f0), ("offset_deg", offset), progress=False)
-print(chart)
-print(f"{chart.timings['wall']:.1f} s on {chart.timings['workers']} workers")"""),
+traced = hill.trace_boundaries(factory, f0_range, offset_range)
+print(f"{len(traced)} curves, {traced.evaluations} Floquet analyses, {traced.timings['wall']:.1f} s "
+      f"on {traced.timings['workers']} workers")"""),
     ("md", """\
 ## Zones, labelled
 
-Each connected unstable region is named after the nearest Eq. 28 prediction
-(`(f_phi+f1)/2` is the first torsion-bending zone, `f1` the principal bending-bending
-zone) or `whirl`."""),
+Each traced curve is named after the Eq. 28 prediction whose modes carry the crossing
+exponent's eigenvector at the curve's lowest point (`(f_phi+f1)/2` is the first
+torsion-bending zone, `f1` the principal bending-bending zone), or `whirl`.  Each zone gets an
+id, written at its tip (the least misalignment at which it appears), and a line in the key."""),
     ("py", """\
 at = model.replace(c_d=0.004)
-table = predict(at, (f0[0], f0[-1]), k_max=2)
-found = zones(chart, table, at)
+table = predict(at, f0_range, k_max=2)
+found = traced_zones(traced, table)
 for z in found:
-    print(f"f0 {z['f0_lo']:.3f}-{z['f0_hi']:.3f}, from {z['y_min']:.3g} deg: {z['label'] or '?'}")
-
-ax = chart.plot(title="offset misalignment against speed, c_d = 0.004")
-for z in found:
-    if z["label"]:
-        ax.annotate(z["label"].split(",")[0], (z["f0_at_y_min"], min(z["y_min"] + 0.5, 9.5)),
-                    ha="center", fontsize="small", color="tab:purple")"""),
+    print(f"{z.id}: {z.formula} ({z.kind}, {z.families}) from {max(z.tip[1], 0):.3g} deg at f0 = {z.tip[0]:.4f}")
+fig, _ = plotting.traced_figure([traced], [found], panel_zones([found]), ["unstable, c_d = 0.004"],
+                                "offset misalignment against speed, c_d = 0.004")"""),
     ("md", """\
-The first torsion-bending zone near `(f_phi + f1)/2 = 0.5624` opens with misalignment, and
-so do the bending-bending zones near `f1` and `(f1+f2)/4`.  On this coarse grid the zones
-show only at the larger misalignments; their edges at lower misalignment lie between the grid
-points (`hill trace` follows them exactly).  The paper's observation that
-external damping shrinks the zones can be checked by rerunning the chart cell with
-another `c_d`."""),
+The first torsion-bending zone near `(f_phi + f1)/2 = 0.5624` opens with misalignment
+(from well under a degree), and so do the bending-bending zones near `f1` and `(f1+f2)/4`.
+The paper's observation that external damping shrinks the zones can be checked by
+rerunning the two cells above with another `c_d`."""),
 ]
 
 RESONANCE_TABLES = [
