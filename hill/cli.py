@@ -128,8 +128,14 @@ examples:
   # one zone, as CSV; prediction only
   hill table --f0 0.5:0.65 --offset-deg 6 --c-d 0.004 --format csv --no-verify
 
+  # each zone's tip: the least misalignment at which it appears (traced over 0-10 deg;
+  # the table itself is verified at the range's top, 10 deg)
+  hill table --f0 0.4:1.4 --offset-deg 0:10 --c-d 0.004
+
 --f0 START:STOP[:COUNT] is the speed interval; COUNT is the coarse verification
-scan (default 40).  Formats: markdown, csv, latex, json (the list of records).""",
+scan (default 40).  One of --offset-deg, --delta-deg, --gamma-deg, --tau-frac may
+also be a range: the zones are traced over it and each row gets its tip.
+Formats: markdown, csv, latex, json (the list of records).""",
     "campbell": """\
 examples:
   hill campbell --f0 0.05:4.5:90 --c-d 0.004 --out campbell.png
@@ -839,19 +845,47 @@ def _run_trace(args, out) -> int:
 
 
 # ------------------------------------------------------------------- table
+#: Parameters ``hill table`` may take as a range (besides ``--f0``): each zone's
+#: tip, the least value at which it appears, is traced over it.
+TIP_AXES = ("offset_deg", "delta_deg", "gamma_deg", "tau_frac")
+
+
 def _run_table(args, out) -> int:
     from .resonance import predict
 
     _check_common(args)
     if args.f0 is None:
         args.f0 = DEFAULT_F0_RANGE
-    setup = driveline_setup(args, max_axes=1, strict=args.strict)
-    if set(setup.axes) - {"f0"} or "f0" not in setup.axes:
-        raise CliError("hill table: --f0 is the speed interval START:STOP[:COUNT]; other parameters are single values")
+    setup = driveline_setup(args, max_axes=2, strict=args.strict)
+    others = set(setup.axes) - {"f0"}
+    if "f0" not in setup.axes or others - set(TIP_AXES):
+        raise CliError("hill table: --f0 is the speed interval START:STOP[:COUNT]; besides it only one of "
+                       f"{', '.join('--' + a.replace('_', '-') for a in TIP_AXES)} may be a range (for each zone's tip)")
     for text in setup.warnings:
         _warn("table", text)
     r = setup.axes["f0"]
-    table = predict(setup.base, (r.start, r.stop), k_max=args.k_max)
+    model = setup.base
+    tip_axis = others.pop() if others else None
+    if tip_axis is not None:
+        from .models import driveline_factory
+
+        yr = setup.axes[tip_axis]
+        y_range = (min(yr.start, yr.stop), max(yr.start, yr.stop))
+        if not y_range[1] > y_range[0]:
+            raise CliError(f"hill table: the --{tip_axis.replace('_', '-')} range must not be empty")
+        factory = driveline_factory(model, x="f0", y=tip_axis)
+        model = factory.model(0.5 * (r.start + r.stop), y_range[1])[0]  # verified at the range's top
+    table = predict(model, (r.start, r.stop), k_max=args.k_max)
+    if tip_axis is not None:
+        from .trace import trace_boundaries
+        from .zones import traced_zones
+
+        if not args.quiet:
+            print(f"hill table: tracing the zones over f0 x {tip_axis} for their tips ...", file=sys.stderr, flush=True)
+        with _executor(getattr(args, "jobs", None)) as ex:
+            traced = trace_boundaries(factory, (min(r.start, r.stop), max(r.start, r.stop)), y_range,
+                                      executor=ex, tol=args.tol)
+        table = table.with_tips(traced_zones(traced, table), tip_axis)
     if not args.no_verify:
         if not args.quiet:
             print(f"hill table: verifying {len(table)} predicted zones with Hill's method ...",
@@ -861,7 +895,14 @@ def _run_table(args, out) -> int:
             kw["scan_points"] = r.count
         if args.points is not None:
             kw["points"] = args.points
-        table = table.verify(setup.base, **kw)
+        tips, name = table.rows, table.tip_parameter
+        table = table.verify(model, **kw)
+        if name:  # verification rebuilds the rows: carry the tips over
+            from dataclasses import replace as _replace
+
+            tip_of = {(t.formula, t.families, t.kind): t.tip for t in tips}
+            table = _replace(table, rows=tuple(_replace(row, tip=tip_of.get((row.formula, row.families, row.kind)))
+                                               for row in table.rows), tip_parameter=name)
         if not args.quiet and "time" in table.info:
             print(f"hill table: {table.info.get('evaluations', '?')} Floquet evaluations, "
                   f"{table.info['time']:.1f} s", file=sys.stderr)

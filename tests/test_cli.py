@@ -242,6 +242,47 @@ def test_table_verified_zone(capsys):
     assert "verifying" in err
 
 
+def test_table_tips_over_a_misalignment_range(capsys):
+    # --offset-deg as a range: the zones are traced over it and each row gets
+    # its tip, the least misalignment at which it appears.  Checked by Hill's
+    # method at points independent of the tracer: 0.05 deg below the tip the
+    # speeds around it are stable, 0.3 deg above it the tip's speed is not
+    # (the tip is a traced vertex, within the chord tolerance, 5e-4 deg, of
+    # the curve's lowest point)
+    status, out, err = run(["table", "--f0", "0.5:0.63", "--offset-deg", "0:10", "--c-d", "0.004", "--no-verify",
+                            "--format", "json", "--quiet"], capsys)
+    assert status == 0, err
+    rows = strict_json(out)
+    (row,) = [r for r in rows if r["formula"] == "(f_phi+f1)/2"]
+    assert row["tip_parameter"] == "offset_deg" and 0.0 < row["tip"] < 2.0
+    f0, y = row["tip_f0"], row["tip"]
+    below = [hill.analyze(hill.Driveline.offset(y - 0.05, c_d=0.004).system(f), tol=1e-8).stable
+             for f in np.linspace(f0 - 0.01, f0 + 0.01, 11)]
+    assert all(below)
+    assert not hill.analyze(hill.Driveline.offset(y + 0.3, c_d=0.004).system(f0), tol=1e-8).stable
+    status, out, err = run(["table", "--f0", "0.5:0.63", "--c-d", "0:0.01"], capsys)
+    assert status != 0 and "only one of" in err
+
+
+def test_table_tips_survive_csv():
+    from hill.resonance import ResonanceTable, predict
+    from hill.zones import Zone
+
+    table = predict(hill.Driveline(c_d=0.004), (0.5, 0.63), k_max=2)
+    row = table.find("(f_phi+f1)/2")
+    zone = Zone(id="1", label=f"{row.formula}, {row.families}", formula=row.formula, kind="sum",
+                families=row.families, f0_predicted=row.f0, tip=(0.5625, 0.6958), x_lo=0.5, x_hi=0.6,
+                curves=(0,), certified=True)
+    tipped = table.with_tips([zone], "offset_deg")
+    assert tipped.find("(f_phi+f1)/2").tip == (0.5625, 0.6958)
+    assert all(r.tip is None for r in tipped.rows if r.formula != "(f_phi+f1)/2")
+    back = ResonanceTable.from_csv(tipped.to_csv())
+    assert back.tip_parameter == "offset_deg" and back.to_records() == tipped.to_records()
+    assert "least offset_deg" in tipped.to_markdown()
+    with pytest.raises(ValueError, match="parameter"):
+        table.with_tips([zone], "")
+
+
 @pytest.mark.parametrize("fmt, marker, formula", [
     ("markdown", "| f0 | formula", "(f_phi+f1)/2"), ("csv", "f0,formula,kind", "(f_phi+f1)/2"),
     ("latex", r"\begin{tabular}", r"(f\_phi+f1)/2")])
@@ -305,7 +346,7 @@ ERRORS = [
     (["chart", "--c-d", "0:1:3", "--offset-deg", "0:1:3"], "--f0 is needed"),
     (["chart", "--f0", "0.1:1:3", "--offset-deg", "0:12:3", "--strict"], "10 deg"),
     (["chart", "--f0", "0.1:1:3", "--offset-deg", "0:1:3", "--method", "euler"], "invalid choice"),
-    (["table", "--f0", "0.5:0.6", "--offset-deg", "1:2:3"], "takes one range"),
+    (["table", "--f0", "0.5:0.6", "--c-d", "0:0.01"], "may be a range (for each zone's tip)"),
     (["figures", "--out", "x", "--panels", "11z"], "unknown panel '11z'"),
     (["frobnicate"], "invalid choice"),
 ]

@@ -17,7 +17,7 @@ from typing import Any, Mapping
 
 from .labels import Kind, Mode
 
-__all__ = ["ResonanceRow", "Verification", "ResonanceTable", "PREDICTED_KEYS", "VERIFIED_KEYS"]
+__all__ = ["ResonanceRow", "Verification", "ResonanceTable", "PREDICTED_KEYS", "VERIFIED_KEYS", "TIP_KEYS"]
 
 #: Record keys of every row, in column order.
 PREDICTED_KEYS = ("f0", "formula", "kind", "families", "order", "modes", "spread")
@@ -28,8 +28,13 @@ VERIFIED_KEYS = (
     "participation", "shares", "confirmed", "open", "intervals", "evaluations", "warnings",
 )
 
+#: Further record keys of a table with zone tips (:meth:`ResonanceTable.with_tips`):
+#: where the zone appears first (its speed and the least value of the other
+#: parameter), and the parameter's name.
+TIP_KEYS = ("tip_f0", "tip", "tip_parameter")
+
 #: How each record key is read back from CSV text.
-_FLOAT_KEYS = {"f0", "spread", "f0_lo", "f0_hi", "width", "growth_rate", "f0_peak"}
+_FLOAT_KEYS = {"f0", "spread", "f0_lo", "f0_hi", "width", "growth_rate", "f0_peak", "tip_f0", "tip"}
 _INT_KEYS = {"order", "evaluations", "warnings"}
 _BOOL_KEYS = {"unstable", "confirmed"}
 
@@ -121,6 +126,11 @@ class ResonanceRow:
     spread : float
         Half-range of the prediction over split frequencies (0 if none).
     verification : Verification or None
+    tip : (float, float) or None
+        Where the zone appears first over a range of another parameter
+        (misalignment, torque): ``(f0, least value)`` from traced
+        boundaries (:meth:`ResonanceTable.with_tips`); None if not asked or
+        not found in the range.
     """
 
     f0: float
@@ -131,8 +141,9 @@ class ResonanceRow:
     modes: tuple[str, ...]
     spread: float = 0.0
     verification: Verification | None = None
+    tip: tuple | None = None
 
-    def record(self, verified: bool) -> dict[str, Any]:
+    def record(self, verified: bool, tip_parameter: str = "") -> dict[str, Any]:
         """The row as a flat dict (see :meth:`ResonanceTable.to_records`).
 
         Parameters
@@ -141,6 +152,9 @@ class ResonanceRow:
             Also write the :data:`VERIFIED_KEYS` from ``verification``
             (which must then be set); otherwise only the
             :data:`PREDICTED_KEYS`.
+        tip_parameter : str, optional
+            Also write the :data:`TIP_KEYS` (the table has tips over this
+            parameter).
 
         Returns
         -------
@@ -171,6 +185,10 @@ class ResonanceRow:
                 "intervals": LIST_SEP.join(f"{a!r}:{b!r}" for a, b in v.intervals),
                 "evaluations": v.evaluations, "warnings": v.warnings,
             })
+        if tip_parameter:
+            rec.update({"tip_f0": None if self.tip is None else float(self.tip[0]),
+                        "tip": None if self.tip is None else float(self.tip[1]),
+                        "tip_parameter": tip_parameter})
         return rec
 
 
@@ -195,6 +213,9 @@ class ResonanceTable:
     info : mapping
         How the table was made (frequencies, and after verification the
         settings, the number of Floquet evaluations and the time taken).
+    tip_parameter : str
+        The parameter the rows' tips range over (``"offset_deg"``, ...);
+        empty when the table has no tips.
     """
 
     rows: tuple[ResonanceRow, ...]
@@ -203,6 +224,7 @@ class ResonanceTable:
     k_max: int = 0
     modulation: Any = 1.0
     info: Mapping[str, Any] = field(default_factory=dict)
+    tip_parameter: str = ""
 
     def __post_init__(self):
         object.__setattr__(self, "rows", _sorted_rows(self.rows))
@@ -350,16 +372,55 @@ class ResonanceTable:
         Keys: ``f0, formula, kind, families, order, modes, spread``; after
         verification also ``unstable, f0_lo, f0_hi, width, growth_rate,
         f0_peak, participation, shares, confirmed, open, evaluations,
-        warnings``.  List-valued fields are joined with ``";"`` and shares
-        written ``name=share``.
+        warnings``; with tips (:meth:`with_tips`) also ``tip_f0, tip,
+        tip_parameter``.  List-valued fields are joined with ``";"`` and
+        shares written ``name=share``.
         """
         verified = self.verified
-        return [r.record(verified) for r in self.rows]
+        return [r.record(verified, self.tip_parameter) for r in self.rows]
 
     @property
     def columns(self) -> tuple[str, ...]:
         """Record keys in column order."""
-        return PREDICTED_KEYS + (VERIFIED_KEYS if self.verified else ())
+        return PREDICTED_KEYS + (VERIFIED_KEYS if self.verified else ()) + (TIP_KEYS if self.tip_parameter else ())
+
+    def with_tips(self, zones, parameter: str) -> "ResonanceTable":
+        """A copy whose rows carry the tips of their traced zones.
+
+        Parameters
+        ----------
+        zones : sequence of hill.zones.Zone
+            :func:`hill.zones.traced_zones` of a chart traced over ``f0``
+            and ``parameter`` (e.g. ``trace_boundaries`` of
+            ``driveline_factory(model, x="f0", y="offset_deg")``).
+        parameter : str
+            Name of the chart's other axis (the tips' second value).
+
+        Returns
+        -------
+        ResonanceTable
+            Each predicted row takes the tip of the zone with its formula
+            and families (the whirl row that of the whirl zone); rows no
+            traced zone matches keep ``tip`` None (stable over the whole
+            range, or beyond its speed range).
+
+        Raises
+        ------
+        ValueError
+            If ``parameter`` is empty.
+        """
+        if not parameter:
+            raise ValueError("with_tips needs the name of the parameter the tips range over")
+        found = {}
+        for z in zones:
+            key = ("whirl", "") if z.kind == "whirl" else (z.formula, z.families)
+            if key not in found or z.tip[1] < found[key][1]:
+                found[key] = tuple(float(v) for v in z.tip)
+        rows = []
+        for r in self.rows:
+            key = ("whirl", "") if r.kind == Kind.WHIRL else (r.formula, r.families)
+            rows.append(replace(r, tip=found.get(key)))
+        return replace(self, rows=tuple(rows), tip_parameter=str(parameter))
 
     def to_csv(self) -> str:
         """CSV text with a header; floats exact (``repr``), None as empty."""
@@ -453,6 +514,7 @@ class ResonanceTable:
             If a ``kind`` is not a :class:`Kind` value, or a list field is
             malformed.
         """
+        records = list(records)
         rows = []
         for rec in records:
             ver = None
@@ -469,11 +531,17 @@ class ResonanceTable:
                                     for item in _split(rec["intervals"])),
                     evaluations=rec["evaluations"], warnings=rec["warnings"],
                 )
+            tip = None
+            if rec.get("tip") is not None and rec.get("tip_f0") is not None:
+                tip = (rec["tip_f0"], rec["tip"])
             rows.append(ResonanceRow(
                 f0=rec["f0"], formula=rec["formula"] or "", kind=Kind(rec["kind"]),
                 families=rec["families"], order=rec["order"], modes=_split(rec["modes"]),
-                spread=rec["spread"], verification=ver,
+                spread=rec["spread"], verification=ver, tip=tip,
             ))
+        params = {rec.get("tip_parameter") for rec in records if rec.get("tip_parameter")}
+        if params and "tip_parameter" not in kwargs:
+            kwargs["tip_parameter"] = params.pop()
         return cls(rows=tuple(rows), **kwargs)
 
     def _display(self) -> tuple[list[str], list[list[str]]]:
@@ -481,6 +549,8 @@ class ResonanceTable:
         head = ["f0", "formula", "kind", "families", "k", "modes"]
         if self.verified:
             head += ["unstable", "f0_lo", "f0_hi", "width", "max growth", "participation", "confirmed"]
+        if self.tip_parameter:
+            head += ["tip f0", f"least {self.tip_parameter}"]
         body = []
         for r in self.rows:
             cells = [f"{r.f0:.4f}", r.formula or "-", r.kind.value, r.families,
@@ -494,6 +564,8 @@ class ResonanceTable:
                     ", ".join(f"{n} {s:.2f}" for n, s in v.shares if s >= 0.005 and n != "off") or "-",
                     {True: "yes", False: "no", None: "-"}[v.confirmed],
                 ]
+            if self.tip_parameter:
+                cells += ["-", "-"] if r.tip is None else [f"{r.tip[0]:.4f}", f"{max(r.tip[1], 0.0):.4g}"]
             body.append(cells)
         return head, body
 
