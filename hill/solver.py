@@ -135,6 +135,27 @@ REPAIR_ROUNDS = 1
 #: eigenvector next to the found one.
 RITZ_STEPS = 3
 
+#: Starts (with every class's copies) closer than this fraction of omega are
+#: solved as one cluster (:func:`_clusters`).  Newton's basin around an
+#: eigenvalue is about half the distance to the next one, and starts from a
+#: neighbouring point or a coarser level are off by up to about 1e-2 omega
+#: (the driveline's N = 2 -> 4 change at f0 = 1 is 1.4e-3 omega, a 1% speed
+#: step moves its exponents by up to 5e-3 omega).  Only speed depends on it.
+CLUSTER_RADIUS = 0.02
+
+#: ... and whose start vectors' centroids differ by less than this many
+#: harmonics.  Inverse iteration tells apart eigenvectors that live on
+#: different harmonics from their starts alone: the 9-DOF random systems'
+#: modes at 2 and 4 with omega = 2 fold onto their conjugates' copies two
+#: and four harmonics away, and separate Newton runs found every class there
+#: in 2-3 steps.  The crowded clusters of the driveline (modes of similar
+#: segments; a mode and its conjugate's copy one harmonic away at the strip
+#: edge) stay within it.
+CLUSTER_CENTROID_GAP = 1.5
+
+#: Largest cluster solved jointly (points); larger ones are left to Newton.
+CLUSTER_MAX_SIZE = 48
+
 
 #: ``balance=None`` balances the coordinates of second-order systems with at
 #: least this many of them (finite-element models, whose coordinates mix
@@ -340,7 +361,8 @@ def _structured_eigenpairs(system, N, start, chain, tol=0.0):
     solve, partner = _conjugate_plan(lam0, omega) if system.is_real else (np.arange(lam0.size), np.zeros(0, int))
     starts_l = lam0[solve].astype(complex)
     starts_v = fit_harmonics(Q0[:, :, solve].astype(complex), N)
-    sol = solve_structured(chain, N, starts_l, starts_v, tol)
+    clusters = [] if isinstance(chain, SparseChain) else _clusters(N, lam0, Q0, solve, starts_l, omega)
+    sol = solve_structured(chain, N, starts_l, starts_v, tol, clusters=clusters)
     for round_ in range(REPAIR_ROUNDS + 1):
         if not sol.converged.all():
             return None
@@ -477,6 +499,82 @@ def _repair_starts(chain, N, raw, V, centroid, n_solved, partner, starts, starts
             return None
         new[int(j)] = (raw[j] + 1j * m * omega, shifted_copy(V[:, :nq, j], m))
     return new or None
+
+
+def _clusters(N, lam0, Q0, solve, starts_l, omega):
+    """Crowded groups of starts, to be solved jointly (``clusters`` of :func:`hill.structured.solve_structured`).
+
+    Separate Newton runs from starts that lie closer together than their
+    error (modulo ``i omega``, counting every class's copies) may converge
+    to one eigenpair, or not at all: the driveline at ``f0 = 1`` has eight
+    exponents within ``0.005 omega`` of the real axis and eight more at the
+    strip edge, where separate runs from the previous level collided or
+    stalled and the dense path decided.  The points (every class shifted by
+    ``m = -2..2`` harmonics, ``(lam + i m omega, Y_{k+m})``) are grouped by
+    links shorter than ``CLUSTER_RADIUS * omega`` between points whose
+    start centroids differ by less than ``CLUSTER_CENTROID_GAP``; a group holding a solved
+    start and at least one other point is a cluster: its solved starts are
+    its members, the other points its extra vectors, each iterated with the
+    factors of its nearest member.
+
+    Parameters
+    ----------
+    N : int
+    lam0, Q0 : ndarray
+        Every start (all classes, mirrored ones included).
+    solve : ndarray of int
+        Indices of ``lam0`` that are solved.
+    starts_l : ndarray
+        The solved starts (positions are the members' indices).
+    omega : float
+
+    Returns
+    -------
+    list of tuple
+    """
+    s = lam0.size
+    shifts = np.arange(-min(2, N), min(2, N) + 1)
+    pts = (lam0[:, None] + 1j * omega * shifts[None, :]).ravel()
+    Q = fit_harmonics(Q0.astype(complex), N)
+    e = np.abs(Q) ** 2
+    with np.errstate(all="ignore"):
+        c0 = np.arange(-N, N + 1) @ e.sum(axis=1) / e.sum(axis=(0, 1))
+    cen = (c0[:, None] - shifts[None, :]).ravel()  # a copy shifted by m has its centroid moved by -m
+    link = ((np.abs(pts[:, None] - pts[None, :]) < CLUSTER_RADIUS * omega)
+            & (np.abs(cen[:, None] - cen[None, :]) < CLUSTER_CENTROID_GAP))
+    if link.sum() == pts.size:  # nothing crowded
+        return []
+    cls = np.repeat(np.arange(s), shifts.size)
+    sh = np.tile(shifts, s)
+    where = {int(j): k for k, j in enumerate(solve)}
+    seen = np.zeros(pts.size, dtype=bool)
+    zero = int(np.flatnonzero(shifts == 0)[0])
+    out = []
+    for j in solve:
+        first = int(j) * shifts.size + zero
+        if seen[first]:
+            continue
+        comp, todo = [], [first]
+        seen[first] = True
+        while todo:
+            p = todo.pop()
+            comp.append(p)
+            for q in np.flatnonzero(link[p] & ~seen):
+                seen[q] = True
+                todo.append(int(q))
+        comp = np.array(sorted(comp))
+        if comp.size < 2 or np.unique(cls[comp]).size != comp.size or comp.size > CLUSTER_MAX_SIZE:
+            continue  # alone, or a chain through a whole period: Newton alone
+        is_member = np.array([sh[p] == 0 and int(cls[p]) in where for p in comp])
+        members = np.array([where[int(cls[p])] for p in comp[is_member]], dtype=int)
+        extra = comp[~is_member]
+        Qx = np.zeros(Q.shape[:2] + (extra.size,), complex)
+        for i, p in enumerate(extra):
+            Qx[:, :, i] = shifted_copy(Q[:, :, cls[p]], int(sh[p]))
+            Qx[:, :, i] /= np.linalg.norm(Qx[:, :, i])
+        hosts = members[np.argmin(np.abs(pts[extra][:, None] - starts_l[members][None, :]), axis=1)]
+        out.append((members, pts[extra].copy(), Qx, hosts))
+    return out
 
 
 def _conjugate_plan(lam0, omega):

@@ -87,6 +87,15 @@ WORKSPACES = 16
 LEFT_STEPS = 3
 
 
+#: Newton iterations in which a cluster of starts (``clusters`` of
+#: :func:`solve_structured`) is solved jointly by Rayleigh-Ritz; after them
+#: its members, now distinct eigenpairs to about the square of their start
+#: error, go on separately.  One was enough for the driveline at f0 = 1
+#: (sixteen exponents within 0.005 omega, starts from the previous level
+#: 1.4e-3 omega off: 2-3 iterations in all, every class found).
+CLUSTER_ITERATIONS = 1
+
+
 class Chain:
     """Block LU factorisation of the block-tridiagonal polynomial Hill problem.
 
@@ -414,7 +423,7 @@ def mean_start(system: PeriodicSystem):
     return lam, (v / np.linalg.norm(v, axis=0, keepdims=True))[None]
 
 
-def solve_structured(chain: Chain, N: int, lam0, Q0, tol: float = 0.0) -> StructuredSolution:
+def solve_structured(chain: Chain, N: int, lam0, Q0, tol: float = 0.0, clusters=None) -> StructuredSolution:
     """Refine eigenpairs of the truncation ``N`` from starts ``(lam0, Q0)``.
 
     Parameters
@@ -431,6 +440,17 @@ def solve_structured(chain: Chain, N: int, lam0, Q0, tol: float = 0.0) -> Struct
         bound on the step not taken is below ``REMAINDER_FRACTION * tol``
         (default 0: only at the rounding level).  The bound is reported as
         ``remainder``.
+    clusters : list of tuple, optional
+        Crowded groups of starts solved jointly (dense chain only): each
+        ``(members, lam_x, Q_x, hosts)`` holds the indices of its starts,
+        and the values ``(e,)`` and vectors ``(2N+1, n, e)`` of the other
+        points of the truncated spectrum expected near them (copies of other
+        classes), each iterated with the factors of start ``hosts[i]``.
+        While all its members iterate, a cluster's new vectors (the members'
+        Newton vectors and the extra points' shift-and-invert images) span a
+        subspace on which the problem is projected (Rayleigh-Ritz); its
+        members take the Ritz pairs whose centroids are nearest zero, one
+        each, so that two of them cannot converge to one eigenpair.
 
     Returns
     -------
@@ -439,10 +459,94 @@ def solve_structured(chain: Chain, N: int, lam0, Q0, tol: float = 0.0) -> Struct
     if hasattr(chain, "newton"):  # a sparse chain (hill.structured_sparse) iterates itself
         return chain.newton(N, lam0, Q0, tol)
     with np.errstate(all="ignore"):  # a diverging start ends as not converged, silently
-        return _solve_structured(chain, N, np.array(lam0, dtype=complex), fit_harmonics(np.asarray(Q0, complex), N), tol)
+        return _solve_structured(chain, N, np.array(lam0, dtype=complex), fit_harmonics(np.asarray(Q0, complex), N), tol,
+                                 clusters or [])
 
 
-def _solve_structured(chain: Chain, N: int, lam, Q, tol) -> StructuredSolution:
+def _gather(f, idx):
+    """Factors of the batch entries ``idx`` (a new batch, copied)."""
+    out = {"N": f["N"]}
+    for key, val in f.items():
+        if key == "N":
+            continue
+        out[key] = val[idx] if key in ("S", "d00") else val[:, :, idx]
+    return out
+
+
+def _cluster_step(chain, N, f, active, lam_old, x0, xs, clusters, lam, y0, ys, step):
+    """Rayleigh-Ritz on each active cluster's new subspace (see :func:`solve_structured`).
+
+    Overwrites, for the members, the new values ``lam``, vectors ``y0, ys``
+    (unit norm) and the ``step`` (positions in ``active``); updates the
+    clusters' extra points.
+    """
+    pos = {int(g): i for i, g in enumerate(active)}
+    live = [c for c in clusters if all(int(j) in pos for j in c[0])]
+    if not live:
+        return
+    hosts = np.array([pos[int(h)] for c in live for h in c[3]], dtype=int)
+    Qx = np.concatenate([c[2] for c in live], axis=2)
+    if hosts.size:
+        e0, es = _split(Qx, N)
+        fe = _gather(f, hosts)
+        u0, us = chain.solve(fe, *chain.apply_derivative(fe, e0, es))
+        X_ext = _join(u0, us, N)
+    else:
+        X_ext = Qx
+    K, n = 2 * N + 1, chain.n
+    k = np.arange(-N, N + 1)
+    at = 0
+    for c in live:
+        members, lam_x, _, _ = c
+        e = lam_x.size
+        p = np.array([pos[int(j)] for j in members])
+        Xm = _join(x0[p], xs[:, :, p], N)
+        B = np.concatenate([Xm, X_ext[:, :, at : at + e]], axis=2).reshape(K * n, -1)
+        at += e
+        if not np.all(np.isfinite(B)):
+            continue
+        Zq, _ = np.linalg.qr(B)
+        try:
+            theta, cvec = _rayleigh_ritz(chain, N, Zq)
+        except np.linalg.LinAlgError:
+            continue
+        g = B.shape[1]
+        old = np.concatenate([lam_old[p], lam_x])
+        sigma = old.mean()
+        ok = np.flatnonzero(np.isfinite(theta))
+        near = ok[np.argsort(np.abs(theta[ok] - sigma), kind="stable")[:g]]
+        if near.size < g:
+            continue
+        Y = (Zq @ cvec[:, near]).reshape(K, n, g)
+        Y = Y / np.linalg.norm(Y.reshape(K * n, g), axis=0)
+        en = np.abs(Y) ** 2
+        cen = k @ en.sum(axis=1) / en.sum(axis=(0, 1))
+        order = np.argsort(np.abs(cen), kind="stable")
+        central, rest = order[: p.size], order[p.size :]
+        # one central Ritz pair per member, nearest first
+        cost = np.abs(theta[near][central][None, :] - lam_old[p][:, None])
+        fm, fc = list(range(p.size)), list(range(central.size))
+        while fm:
+            sub = cost[np.ix_(fm, fc)]
+            a, b = np.unravel_index(np.argmin(sub), sub.shape)
+            i, r = p[fm.pop(a)], central[fc.pop(b)]
+            lam[active[i]] = theta[near][r]
+            step[i] = theta[near][r] - lam_old[i]
+            y0[active[i]] = Y[N, :, r]
+            ys[:, 0, active[i]] = Y[N + 1 :, :, r]
+            ys[:, 1, active[i]] = Y[N - 1 :: -1, :, r]
+        # the other points follow their nearest Ritz pairs
+        cost = np.abs(theta[near][rest][None, :] - lam_x[:, None])
+        fe_, fc = list(range(e)), list(range(rest.size))
+        while fe_:
+            sub = cost[np.ix_(fe_, fc)]
+            a, b = np.unravel_index(np.argmin(sub), sub.shape)
+            i, r = fe_.pop(a), rest[fc.pop(b)]
+            lam_x[i] = theta[near][r]
+            c[2][:, :, i] = Y[:, :, r]
+
+
+def _solve_structured(chain: Chain, N: int, lam, Q, tol, clusters) -> StructuredSolution:
     omega = chain.omega
     m = lam.size
     y0, ys = _split(Q, N)
@@ -475,6 +579,8 @@ def _solve_structured(chain: Chain, N: int, lam, Q, tol) -> StructuredSolution:
         scale_x = np.where(good, nx, 1.0)
         y0[active] = np.where(good[:, None], x0 / scale_x[:, None], a0)
         ys[:, :, active] = np.where(good[None, None, :, None], xs / scale_x[None, None, :, None], a_s)
+        if clusters and it <= CLUSTER_ITERATIONS:
+            _cluster_step(chain, N, f, active, la, x0, xs, clusters, lam, y0, ys, step)
         a = np.abs(step)
         prev = last[active]
         # the next step, bounded by the last reduction ratio applied once
@@ -482,6 +588,13 @@ def _solve_structured(chain: Chain, N: int, lam, Q, tol) -> StructuredSolution:
         predicted = np.where(np.isfinite(prev) & (a <= QUADRATIC_RATIO * prev), a**2 / prev, np.inf)
         floor = STEP_EPS_FACTOR * eps * (np.abs(la) + N * omega + 1.0)
         fin = (a <= floor) | (predicted <= np.maximum(floor, REMAINDER_FRACTION * tol)) | ~ok
+        if clusters and it < CLUSTER_ITERATIONS:
+            # a cluster's members stop together (its subspace needs them all)
+            pos = {int(g): i for i, g in enumerate(active)}
+            for c in clusters:
+                p = [pos[int(j)] for j in c[0] if int(j) in pos]
+                if p and len(p) == len(c[0]) and not fin[p].all():
+                    fin[p] = False
         remainder[active] = np.where(a <= floor, 0.0, np.minimum(predicted, a))
         last[active] = a
         keep = fin if it < MAX_ITERATIONS else np.ones_like(fin)  # the last round keeps them all
@@ -637,6 +750,38 @@ def ritz_pairs(chain: Chain, N: int, sigma: complex, Y0, steps: int = 2):
     Y = Y / np.linalg.norm(Y.reshape(K * n, -1), axis=0)
     order = np.argsort(np.abs(theta - sigma))
     return theta[order], Y[:, :, order]
+
+
+def _rayleigh_ritz(chain: Chain, N: int, Zq):
+    """Eigenpairs ``(theta, c)`` of the polynomial problem projected on the orthonormal ``Zq``."""
+    K, n = 2 * N + 1, chain.n
+    Z = Zq.reshape(K, n, -1)
+    blocks = chain._workspace.get(("coef", N))
+    if blocks is None:
+        blocks = chain._workspace[("coef", N)] = _coefficient_blocks(chain, N)
+    CZ = _apply_blocks(blocks, Z, N).reshape(chain.P, K * n, -1)
+    Cr = np.einsum("ai,rab->rib", Zq.conj(), CZ)  # projected C_r, (R, g, g)
+    g = Cr.shape[1]
+    if chain.P == 2:
+        # C0 + theta C1 with C1 = Z^H (-I) Z = -I up to rounding: a standard problem
+        try:
+            theta, c = np.linalg.eig(np.linalg.solve(-Cr[1], Cr[0]))
+        except np.linalg.LinAlgError:
+            theta, c = scipy.linalg.eig(Cr[0], -Cr[1])
+        return theta, c
+    # quadratic: companion [[0, I], [-C0, -C1]] v = lam [[I, 0], [0, C2]] v; the
+    # projected mass C2 is the mass harmonics seen by the basis, invertible
+    # when the mass is, which turns the pencil into a standard problem (a
+    # QZ of the same size costs 5-10 times more)
+    A = np.block([[np.zeros((g, g)), np.eye(g)], [-Cr[0], -Cr[1]]])
+    c2 = np.linalg.cond(Cr[2])
+    if np.isfinite(c2) and c2 < 1e8:
+        A[g:] = np.linalg.solve(Cr[2], A[g:])
+        theta, c = np.linalg.eig(A)
+    else:
+        B = np.block([[np.eye(g), np.zeros((g, g))], [np.zeros((g, g)), Cr[2]]])
+        theta, c = scipy.linalg.eig(A, B)
+    return theta, c[:g]
 
 
 def _broadcast(f, b):

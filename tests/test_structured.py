@@ -158,6 +158,36 @@ def test_driveline_agrees_with_dense_and_time_domain():
     assert not fast.stable
 
 
+def test_crowded_classes_of_the_driveline_are_solved_jointly(monkeypatch):
+    # f0 = 1: eight exponents within 0.01 omega of the real axis and eight at
+    # the strip edge (similar segments).  Separate Newton runs from a
+    # neighbouring point collide or stall there (the dense path used to
+    # decide); the joint Rayleigh-Ritz step of a cluster must find every
+    # class, on the structured path, cold and warm.
+    import hill.solver as solver
+
+    d = hill.Driveline.offset(5.0, c_d=0.004)
+    s = d.system(1.0)
+    prev = hill.analyze(d.system(1.0 / 1.01), tol=1e-8)
+    dense = hill.analyze(s, tol=1e-8, solver="dense")
+    lam = dense.exponents
+    gap = np.abs(lam[:, None] - lam[None, :]) + np.diag(np.full(lam.size, np.inf))
+    assert np.sum(gap.min(axis=1) < 0.01 * s.omega) >= 12  # the case is as crowded as stated
+    ref = floquet_ref.analyze(s, tol=1e-8)
+    cold = hill.analyze(s, tol=1e-8)
+    warm = hill.analyze(s, tol=1e-8, guess=prev)
+    for fast in (cold, warm):
+        _agree(fast, dense, ref, s.omega)
+        assert fast.info["eigensolvers"][-1] == "structured"
+    assert warm.info["eigensolvers"] == ["structured"]
+    assert "structured-failed" not in warm.info["timings"]
+    # without clusters the same warm start fails the class check at N = 5
+    # (so the assertions above do test the joint step)
+    monkeypatch.setattr(solver, "CLUSTER_RADIUS", 0.0)
+    start = prev.info["start"]
+    assert _structured_eigenpairs(s, prev.harmonics, start, Chain(s), 1e-8) is None
+
+
 def test_unrepairable_starts_are_refused_and_the_dense_path_decides():
     # All starts equal: every Newton run lands on one class, which the class
     # check must refuse (a silent duplicate would drop classes).
