@@ -95,6 +95,12 @@ LEFT_STEPS = 3
 #: 1.4e-3 omega off: 2-3 iterations in all, every class found).
 CLUSTER_ITERATIONS = 1
 
+#: A cluster's Ritz pairs go to its points by centroid distance plus value
+#: distance over this fraction of omega (the clusters' own radius): copies of
+#: one class differ by one harmonic in centroid, near-degenerate classes by
+#: a few thousandths of omega in value.
+CLUSTER_MATCH_SCALE = 0.02
+
 
 class Chain:
     """Block LU factorisation of the block-tridiagonal polynomial Hill problem.
@@ -473,7 +479,25 @@ def _gather(f, idx):
     return out
 
 
-def _cluster_step(chain, N, f, active, lam_old, x0, xs, clusters, lam, y0, ys, step):
+def _centroids(Y, k):
+    e = np.abs(Y) ** 2
+    return k @ e.sum(axis=1) / e.sum(axis=(0, 1))
+
+
+def _greedy_match(cost):
+    """Column for each row of a square ``cost``: the cheapest remaining pair first."""
+    g = cost.shape[0]
+    out = np.empty(g, dtype=int)
+    c = cost.astype(float).copy()
+    for _ in range(g):
+        a, b = np.unravel_index(np.argmin(c), c.shape)
+        out[a] = b
+        c[a, :] = np.inf
+        c[:, b] = np.inf
+    return out
+
+
+def _cluster_step(chain, N, f, active, lam_old, x0, xs, clusters, lam, y0, ys, step, scale=1.0):
     """Rayleigh-Ritz on each active cluster's new subspace (see :func:`solve_structured`).
 
     Overwrites, for the members, the new values ``lam``, vectors ``y0, ys``
@@ -519,31 +543,27 @@ def _cluster_step(chain, N, f, active, lam_old, x0, xs, clusters, lam, y0, ys, s
             continue
         Y = (Zq @ cvec[:, near]).reshape(K, n, g)
         Y = Y / np.linalg.norm(Y.reshape(K * n, g), axis=0)
-        en = np.abs(Y) ** 2
-        cen = k @ en.sum(axis=1) / en.sum(axis=(0, 1))
-        order = np.argsort(np.abs(cen), kind="stable")
-        central, rest = order[: p.size], order[p.size :]
-        # one central Ritz pair per member, nearest first
-        cost = np.abs(theta[near][central][None, :] - lam_old[p][:, None])
-        fm, fc = list(range(p.size)), list(range(central.size))
-        while fm:
-            sub = cost[np.ix_(fm, fc)]
-            a, b = np.unravel_index(np.argmin(sub), sub.shape)
-            i, r = p[fm.pop(a)], central[fc.pop(b)]
+        # each point (member or extra) takes the Ritz pair nearest to it in
+        # centroid and value: copies of one class differ by whole harmonics
+        # in centroid, so this keeps every point on its own copy (the
+        # members' copies were chosen as a consistent set by the level or
+        # point they come from), and near-degenerate classes apart by value
+        cen = _centroids(Y, k)
+        cen_old = _centroids(B.reshape(K, n, g), k)
+        cost = (np.abs(cen[None, :] - cen_old[:, None])
+                + np.abs(theta[near][None, :] - old[:, None]) / max(scale, np.finfo(float).tiny))
+        match = _greedy_match(cost)
+        for a in range(p.size):
+            i, r = p[a], match[a]
             lam[active[i]] = theta[near][r]
             step[i] = theta[near][r] - lam_old[i]
             y0[active[i]] = Y[N, :, r]
             ys[:, 0, active[i]] = Y[N + 1 :, :, r]
             ys[:, 1, active[i]] = Y[N - 1 :: -1, :, r]
-        # the other points follow their nearest Ritz pairs
-        cost = np.abs(theta[near][rest][None, :] - lam_x[:, None])
-        fe_, fc = list(range(e)), list(range(rest.size))
-        while fe_:
-            sub = cost[np.ix_(fe_, fc)]
-            a, b = np.unravel_index(np.argmin(sub), sub.shape)
-            i, r = fe_.pop(a), rest[fc.pop(b)]
-            lam_x[i] = theta[near][r]
-            c[2][:, :, i] = Y[:, :, r]
+        for a in range(e):
+            r = match[p.size + a]
+            lam_x[a] = theta[near][r]
+            c[2][:, :, a] = Y[:, :, r]
 
 
 def _solve_structured(chain: Chain, N: int, lam, Q, tol, clusters) -> StructuredSolution:
@@ -580,7 +600,8 @@ def _solve_structured(chain: Chain, N: int, lam, Q, tol, clusters) -> Structured
         y0[active] = np.where(good[:, None], x0 / scale_x[:, None], a0)
         ys[:, :, active] = np.where(good[None, None, :, None], xs / scale_x[None, None, :, None], a_s)
         if clusters and it <= CLUSTER_ITERATIONS:
-            _cluster_step(chain, N, f, active, la, x0, xs, clusters, lam, y0, ys, step)
+            _cluster_step(chain, N, f, active, la, x0, xs, clusters, lam, y0, ys, step,
+                          scale=CLUSTER_MATCH_SCALE * omega)
         a = np.abs(step)
         prev = last[active]
         # the next step, bounded by the last reduction ratio applied once
