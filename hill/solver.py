@@ -106,6 +106,8 @@ STRUCTURED_MIN_STATE = 4
 #: when that succeeds, and a third of the mean-system starts on the Fig. 4(d)
 #: chart end in a collision that the dense level then has to settle anyway.
 COLD_DENSE_MAX_ROWS = 200
+import os
+_COLD_H = int(os.environ["COLD_H"]) if "COLD_H" in os.environ else None
 
 #: Second-order systems with one harmonic, at least this many coordinates and
 #: sparse mean coefficients (:data:`hill.structured_sparse.SPARSE_MAX_DENSITY`)
@@ -544,25 +546,22 @@ def _clusters(N, lam0, Q0, solve, starts_l, omega):
             & (np.abs(cen[:, None] - cen[None, :]) < CLUSTER_CENTROID_GAP))
     if link.sum() == pts.size:  # nothing crowded
         return []
+    from scipy.sparse.csgraph import connected_components
+
     cls = np.repeat(np.arange(s), shifts.size)
     sh = np.tile(shifts, s)
     where = {int(j): k for k, j in enumerate(solve)}
-    seen = np.zeros(pts.size, dtype=bool)
     zero = int(np.flatnonzero(shifts == 0)[0])
+    _, label = connected_components(link, directed=False)
+    sizes = np.bincount(label)
     out = []
+    done = set()
     for j in solve:
         first = int(j) * shifts.size + zero
-        if seen[first]:
+        if sizes[label[first]] < 2 or label[first] in done:
             continue
-        comp, todo = [], [first]
-        seen[first] = True
-        while todo:
-            p = todo.pop()
-            comp.append(p)
-            for q in np.flatnonzero(link[p] & ~seen):
-                seen[q] = True
-                todo.append(int(q))
-        comp = np.array(sorted(comp))
+        done.add(label[first])
+        comp = np.flatnonzero(label == label[first])
         if comp.size < 2 or np.unique(cls[comp]).size != comp.size or comp.size > CLUSTER_MAX_SIZE:
             continue  # alone, or a chain through a whole period: Newton alone
         is_member = np.array([sh[p] == 0 and int(cls[p]) in where for p in comp])
@@ -954,6 +953,8 @@ def analyze(
             start = _selected_classes(system, chain, select, pick, timings)
         if start is None and sparse:
             start = _dense_classes(system, SPARSE_START_HARMONICS, timings)
+        elif start is None and pick is None and _COLD_H is not None and s * (2 * _COLD_H + 1) <= COLD_DENSE_MAX_ROWS:
+            start = _dense_classes(system, _COLD_H, timings)
         elif start is None and (pick is not None or s * (2 * N_first + 1) > COLD_DENSE_MAX_ROWS):
             # too large for a dense first level: start from the mean system
             t0 = time.perf_counter()

@@ -95,6 +95,14 @@ LEFT_STEPS = 3
 #: 1.4e-3 omega off: 2-3 iterations in all, every class found).
 CLUSTER_ITERATIONS = 1
 
+#: A cluster is left to separate Newton runs when each member's first
+#: Newton step is below this fraction of its distance to the cluster's other
+#: points: Newton's basin around an eigenvalue reaches about half-way to the
+#: next, and a step this small relative to it is already in the quadratic
+#: regime of its own root (the 9-DOF random systems' near-degenerate pairs
+#: at 0.004 omega, warm from 1% away: steps of 1e-4 omega).
+CLUSTER_SAFE_STEP = 0.1
+
 #: A cluster's Ritz pairs go to its points by centroid distance plus value
 #: distance over this fraction of omega (the clusters' own radius): copies of
 #: one class differ by one harmonic in centroid, near-degenerate classes by
@@ -505,7 +513,19 @@ def _cluster_step(chain, N, f, active, lam_old, x0, xs, clusters, lam, y0, ys, s
     clusters' extra points.
     """
     pos = {int(g): i for i, g in enumerate(active)}
-    live = [c for c in clusters if all(int(j) in pos for j in c[0])]
+    live = []
+    for c in clusters:
+        if not all(int(j) in pos for j in c[0]):
+            continue
+        p = np.array([pos[int(j)] for j in c[0]])
+        pts = np.concatenate([lam_old[p], c[1]])
+        d = np.abs(pts[:, None] - pts[None, :])
+        np.fill_diagonal(d, np.inf)
+        # members whose Newton steps are all well inside their distance to
+        # the cluster's other points are converging to distinct eigenvalues
+        # (the step is the start's error to first order): no joint step
+        if not np.all(np.abs(step[p]) < CLUSTER_SAFE_STEP * d.min(axis=1)[: p.size]):
+            live.append(c)
     if not live:
         return
     hosts = np.array([pos[int(h)] for c in live for h in c[3]], dtype=int)
@@ -519,51 +539,63 @@ def _cluster_step(chain, N, f, active, lam_old, x0, xs, clusters, lam, y0, ys, s
         X_ext = Qx
     K, n = 2 * N + 1, chain.n
     k = np.arange(-N, N + 1)
+    X_all = _join(x0, xs, N)
+    # the bases, grouped by size so that each group is projected and solved
+    # as one stack (a loop over small clusters cost as much as the Newton
+    # iteration itself)
+    groups: dict = {}
     at = 0
     for c in live:
-        members, lam_x, _, _ = c
-        e = lam_x.size
-        p = np.array([pos[int(j)] for j in members])
-        Xm = _join(x0[p], xs[:, :, p], N)
-        B = np.concatenate([Xm, X_ext[:, :, at : at + e]], axis=2).reshape(K * n, -1)
+        e = c[1].size
+        p = np.array([pos[int(j)] for j in c[0]])
+        B = np.concatenate([X_all[:, :, p], X_ext[:, :, at : at + e]], axis=2).reshape(K * n, -1)
         at += e
-        if not np.all(np.isfinite(B)):
-            continue
-        Zq, _ = np.linalg.qr(B)
+        if np.all(np.isfinite(B)):
+            groups.setdefault(B.shape[1], []).append((c, p, B))
+    for g, items in groups.items():
+        Bs = np.stack([B for _, _, B in items])
+        Zq, _ = np.linalg.qr(Bs)
         try:
             theta, cvec = _rayleigh_ritz(chain, N, Zq)
         except np.linalg.LinAlgError:
             continue
-        g = B.shape[1]
-        old = np.concatenate([lam_old[p], lam_x])
-        sigma = old.mean()
-        ok = np.flatnonzero(np.isfinite(theta))
-        near = ok[np.argsort(np.abs(theta[ok] - sigma), kind="stable")[:g]]
-        if near.size < g:
-            continue
-        Y = (Zq @ cvec[:, near]).reshape(K, n, g)
-        Y = Y / np.linalg.norm(Y.reshape(K * n, g), axis=0)
-        # each point (member or extra) takes the Ritz pair nearest to it in
-        # centroid and value: copies of one class differ by whole harmonics
-        # in centroid, so this keeps every point on its own copy (the
-        # members' copies were chosen as a consistent set by the level or
-        # point they come from), and near-degenerate classes apart by value
-        cen = _centroids(Y, k)
-        cen_old = _centroids(B.reshape(K, n, g), k)
-        cost = (np.abs(cen[None, :] - cen_old[:, None])
-                + np.abs(theta[near][None, :] - old[:, None]) / max(scale, np.finfo(float).tiny))
-        match = _greedy_match(cost)
-        for a in range(p.size):
-            i, r = p[a], match[a]
-            lam[active[i]] = theta[near][r]
-            step[i] = theta[near][r] - lam_old[i]
-            y0[active[i]] = Y[N, :, r]
-            ys[:, 0, active[i]] = Y[N + 1 :, :, r]
-            ys[:, 1, active[i]] = Y[N - 1 :: -1, :, r]
-        for a in range(e):
-            r = match[p.size + a]
-            lam_x[a] = theta[near][r]
-            c[2][:, :, a] = Y[:, :, r]
+        for i, (c, p, B) in enumerate(items):
+            _take_ritz(c, p, B, Zq[i], theta[i], cvec[i], g, K, n, k, N, active, lam_old, lam, y0, ys, step, scale)
+
+
+def _take_ritz(c, p, B, Zq, theta, cvec, g, K, n, k, N, active, lam_old, lam, y0, ys, step, scale):
+    """Hand one cluster's Ritz pairs to its points (see :func:`_cluster_step`)."""
+    members, lam_x = c[0], c[1]
+    e = lam_x.size
+    old = np.concatenate([lam_old[p], lam_x])
+    sigma = old.mean()
+    ok = np.flatnonzero(np.isfinite(theta))
+    near = ok[np.argsort(np.abs(theta[ok] - sigma), kind="stable")[:g]]
+    if near.size < g:
+        return
+    Y = (Zq @ cvec[:, near]).reshape(K, n, g)
+    Y = Y / np.linalg.norm(Y.reshape(K * n, g), axis=0)
+    # each point (member or extra) takes the Ritz pair nearest to it in
+    # centroid and value: copies of one class differ by whole harmonics
+    # in centroid, so this keeps every point on its own copy (the
+    # members' copies were chosen as a consistent set by the level or
+    # point they come from), and near-degenerate classes apart by value
+    cen = _centroids(Y, k)
+    cen_old = _centroids(B.reshape(K, n, g), k)
+    cost = (np.abs(cen[None, :] - cen_old[:, None])
+            + np.abs(theta[near][None, :] - old[:, None]) / max(scale, np.finfo(float).tiny))
+    match = _greedy_match(cost)
+    for a in range(p.size):
+        i, r = p[a], match[a]
+        lam[active[i]] = theta[near][r]
+        step[i] = theta[near][r] - lam_old[i]
+        y0[active[i]] = Y[N, :, r]
+        ys[:, 0, active[i]] = Y[N + 1 :, :, r]
+        ys[:, 1, active[i]] = Y[N - 1 :: -1, :, r]
+    for a in range(e):
+        r = match[p.size + a]
+        lam_x[a] = theta[near][r]
+        c[2][:, :, a] = Y[:, :, r]
 
 
 def _solve_structured(chain: Chain, N: int, lam, Q, tol, clusters) -> StructuredSolution:
@@ -774,35 +806,35 @@ def ritz_pairs(chain: Chain, N: int, sigma: complex, Y0, steps: int = 2):
 
 
 def _rayleigh_ritz(chain: Chain, N: int, Zq):
-    """Eigenpairs ``(theta, c)`` of the polynomial problem projected on the orthonormal ``Zq``."""
+    """Eigenpairs of the polynomial problem projected on orthonormal bases.
+
+    ``Zq`` (c, K n, g): ``c`` bases of ``g`` columns; returns ``theta``
+    (c, P' g) and the coefficient vectors ``c`` (c, g, P' g), ``P' = P - 1``.
+    """
     K, n = 2 * N + 1, chain.n
-    Z = Zq.reshape(K, n, -1)
+    nb, _, g = Zq.shape
     blocks = chain._workspace.get(("coef", N))
     if blocks is None:
         blocks = chain._workspace[("coef", N)] = _coefficient_blocks(chain, N)
-    CZ = _apply_blocks(blocks, Z, N).reshape(chain.P, K * n, -1)
-    Cr = np.einsum("ai,rab->rib", Zq.conj(), CZ)  # projected C_r, (R, g, g)
-    g = Cr.shape[1]
+    Z = np.moveaxis(Zq, 0, 1).reshape(K, n, nb * g)  # every basis's columns at once
+    CZ = _apply_blocks(blocks, Z, N).reshape(chain.P, K * n, nb, g)
+    Cr = np.einsum("cai,racb->rcib", Zq.conj(), CZ)  # projected C_r, (R, c, g, g)
     if chain.P == 2:
         # C0 + theta C1 with C1 = Z^H (-I) Z = -I up to rounding: a standard problem
-        try:
-            theta, c = np.linalg.eig(np.linalg.solve(-Cr[1], Cr[0]))
-        except np.linalg.LinAlgError:
-            theta, c = scipy.linalg.eig(Cr[0], -Cr[1])
-        return theta, c
+        return np.linalg.eig(np.linalg.solve(-Cr[1], Cr[0]))
     # quadratic: companion [[0, I], [-C0, -C1]] v = lam [[I, 0], [0, C2]] v; the
     # projected mass C2 is the mass harmonics seen by the basis, invertible
     # when the mass is, which turns the pencil into a standard problem (a
-    # QZ of the same size costs 5-10 times more)
-    A = np.block([[np.zeros((g, g)), np.eye(g)], [-Cr[0], -Cr[1]]])
-    c2 = np.linalg.cond(Cr[2])
-    if np.isfinite(c2) and c2 < 1e8:
-        A[g:] = np.linalg.solve(Cr[2], A[g:])
-        theta, c = np.linalg.eig(A)
-    else:
-        B = np.block([[np.eye(g), np.zeros((g, g))], [np.zeros((g, g)), Cr[2]]])
-        theta, c = scipy.linalg.eig(A, B)
-    return theta, c[:g]
+    # QZ of the same size costs 5-10 times more).  A singular C2 raises, and
+    # the cluster is left to Newton alone; an ill-conditioned one only gives
+    # poorer starts, which Newton and the class check after it judge.
+    A = np.zeros((nb, 2 * g, 2 * g), complex)
+    A[:, :g, g:] = np.eye(g)
+    A[:, g:, :g] = -Cr[0]
+    A[:, g:, g:] = -Cr[1]
+    A[:, g:] = np.linalg.solve(Cr[2], A[:, g:])
+    theta, c = np.linalg.eig(A)
+    return theta, c[:, :g]
 
 
 def _broadcast(f, b):
