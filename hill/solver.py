@@ -106,8 +106,6 @@ STRUCTURED_MIN_STATE = 4
 #: when that succeeds, and a third of the mean-system starts on the Fig. 4(d)
 #: chart end in a collision that the dense level then has to settle anyway.
 COLD_DENSE_MAX_ROWS = 200
-import os
-_COLD_H = int(os.environ["COLD_H"]) if "COLD_H" in os.environ else None
 
 #: Second-order systems with one harmonic, at least this many coordinates and
 #: sparse mean coefficients (:data:`hill.structured_sparse.SPARSE_MAX_DENSITY`)
@@ -953,8 +951,6 @@ def analyze(
             start = _selected_classes(system, chain, select, pick, timings)
         if start is None and sparse:
             start = _dense_classes(system, SPARSE_START_HARMONICS, timings)
-        elif start is None and pick is None and _COLD_H is not None and s * (2 * _COLD_H + 1) <= COLD_DENSE_MAX_ROWS:
-            start = _dense_classes(system, _COLD_H, timings)
         elif start is None and (pick is not None or s * (2 * N_first + 1) > COLD_DENSE_MAX_ROWS):
             # too large for a dense first level: start from the mean system
             t0 = time.perf_counter()
