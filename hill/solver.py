@@ -373,7 +373,7 @@ def _structured_eigenpairs(system, N, start, chain, tol=0.0):
         centroid = energy.sum(axis=2) @ np.arange(-N, N + 1)
         if central_classes(raw, V, centroid, omega):
             break
-        new = _repair_starts(chain, N, raw, V, centroid, solve.size, partner, starts_l, starts_v, omega) if round_ < REPAIR_ROUNDS else None
+        new = _repair_starts(chain, N, raw, V, centroid, solve.size, partner, starts_l, starts_v, omega, system.is_real) if round_ < REPAIR_ROUNDS else None
         if new is None:
             return None
         idx = np.array(sorted(new))
@@ -435,7 +435,7 @@ def _splice(sol, idx, part):
     )
 
 
-def _repair_starts(chain, N, raw, V, centroid, n_solved, partner, starts, starts_v, omega):
+def _repair_starts(chain, N, raw, V, centroid, n_solved, partner, starts, starts_v, omega, real=False):
     """New starts for the solved eigenpairs that broke the class check, or None.
 
     * Two eigenpairs that are copies of one class: the solved one restarts
@@ -484,7 +484,15 @@ def _repair_starts(chain, N, raw, V, centroid, n_solved, partner, starts, starts
                 break
         else:
             return None
-    lo, hi = _window(np.delete(centroid, list(new)))
+    if real:
+        # a real system's classes come with their conjugates (centroid -c):
+        # the window that holds both members of every pair is [-1/2, 1/2)
+        # (the largest-gap window of the rest, taken otherwise, put the edge
+        # on either side of such pairs on a third of the warm-started Fig.
+        # 4(d) points that failed the check, and its shifts broke it again)
+        lo, hi = -0.5, 0.5
+    else:
+        lo, hi = _window(np.delete(centroid, list(new)))
     out = (centroid < lo) | (centroid >= hi)
     for j in np.flatnonzero(out):
         if j in new:
