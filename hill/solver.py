@@ -226,10 +226,8 @@ def _solve(system: PeriodicSystem, N: int, start=None, chain=None, timings=None,
         found = _structured_eigenpairs(system, N, start, chain, tol)
         if found is None and N > MIN_HARMONICS:
             _tick(timings, "structured-failed", t0)
-            if isinstance(chain, SparseChain):
-                fresh = _picked(_dense_classes(system, MIN_HARMONICS, timings), pick)
-            else:
-                fresh = _dense(system, MIN_HARMONICS, timings, pick)["start"]
+            # only the classes are wanted: no left vectors, no corrections
+            fresh = _picked(_dense_classes(system, MIN_HARMONICS, timings), pick)
             t0 = time.perf_counter()
             found = _structured_eigenpairs(system, N, fresh, chain, tol)
         if found is not None:
