@@ -188,6 +188,25 @@ def test_crowded_classes_of_the_driveline_are_solved_jointly(monkeypatch):
     assert _structured_eigenpairs(s, prev.harmonics, start, Chain(s), 1e-8) is None
 
 
+@pytest.mark.parametrize("i", [5, 9])
+def test_warm_start_whose_classes_cross_the_window_edge_is_repaired_in_place(i):
+    # Fig. 4(d) at 8 deg, a step of 0.1 in f0: classes near the strip edge
+    # move their centroids past +-1/2.  A real system's classes come with
+    # conjugates (centroid -c), so the repair moves them into [-1/2, 1/2);
+    # the largest-gap window used before split such pairs and these points
+    # went back to a dense start.  The repaired set must be the dense
+    # path's, and the time-domain monodromy's, exponents.
+    from hill.models import driveline_factory
+
+    fac = driveline_factory(hill.Driveline(c_d=0.004), x="f0", y="offset_deg")
+    F = np.linspace(0.05, 4.0, 40)
+    s = fac(F[i], 8.0)
+    warm = hill.analyze(s, tol=1e-8, guess=hill.analyze(fac(F[i - 1], 8.0), tol=1e-8))
+    assert warm.info["eigensolvers"] == ["structured"]
+    assert "structured-failed" not in warm.info["timings"]
+    _agree(warm, hill.analyze(s, tol=1e-8, solver="dense"), floquet_ref.analyze(s, tol=1e-8), s.omega)
+
+
 def test_unrepairable_starts_are_refused_and_the_dense_path_decides():
     # All starts equal: every Newton run lands on one class, which the class
     # check must refuse (a silent duplicate would drop classes).
