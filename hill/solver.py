@@ -550,13 +550,19 @@ def _clusters(N, lam0, Q0, solve, starts_l, omega):
             & (np.abs(cen[:, None] - cen[None, :]) < CLUSTER_CENTROID_GAP))
     if link.sum() == pts.size:  # nothing crowded
         return []
-    from scipy.sparse.csgraph import connected_components
-
     cls = np.repeat(np.arange(s), shifts.size)
     sh = np.tile(shifts, s)
     where = {int(j): k for k, j in enumerate(solve)}
     zero = int(np.flatnonzero(shifts == 0)[0])
-    _, label = connected_components(link, directed=False)
+    # connected components: every point takes the smallest label among its
+    # neighbours until none changes (a few rounds: clusters are small; the
+    # validation of a sparse-graph routine cost more than this)
+    label = np.arange(pts.size)
+    while True:
+        nxt = np.where(link, label[None, :], pts.size).min(axis=1)
+        if np.array_equal(nxt, label):
+            break
+        label = nxt
     sizes = np.bincount(label)
     out = []
     done = set()
