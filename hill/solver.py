@@ -138,10 +138,16 @@ RITZ_STEPS = 3
 #: Starts (with every class's copies) closer than this fraction of omega are
 #: solved as one cluster (:func:`_clusters`).  Newton's basin around an
 #: eigenvalue is about half the distance to the next one, and starts from a
-#: neighbouring point or a coarser level are off by up to about 1e-2 omega
-#: (the driveline's N = 2 -> 4 change at f0 = 1 is 1.4e-3 omega, a 1% speed
-#: step moves its exponents by up to 5e-3 omega).  Only speed depends on it.
-CLUSTER_RADIUS = 0.02
+#: neighbouring point or a coarser level are off by up to a few hundredths
+#: of omega (the driveline's N = 2 -> 4 change at f0 = 1 is 1.4e-3 omega; a
+#: step of 0.1 in f0 on the Fig. 4(d) chart moves its exponents by up to
+#: 2e-2 omega).  Only speed depends on it; measured on that chart, 200
+#: points warm-started along rows (2-10 deg): structured attempts failing
+#: the class check 34 / 14 / 14 / 12 at 0.02 / 0.04 / 0.06 / 0.1, the
+#: 9-DOF and driveline benchmarks unchanged (a cluster whose Newton steps
+#: are already small is skipped, see
+#: :data:`hill.structured.CLUSTER_SAFE_STEP`).
+CLUSTER_RADIUS = 0.06
 
 #: ... and whose start vectors' centroids differ by less than this many
 #: harmonics.  Inverse iteration tells apart eigenvectors that live on

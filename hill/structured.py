@@ -104,9 +104,9 @@ CLUSTER_ITERATIONS = 1
 CLUSTER_SAFE_STEP = 0.1
 
 #: A cluster's Ritz pairs go to its points by centroid distance plus value
-#: distance over this fraction of omega (the clusters' own radius): copies of
-#: one class differ by one harmonic in centroid, near-degenerate classes by
-#: a few thousandths of omega in value.
+#: distance over this fraction of omega: copies of one class differ by one
+#: harmonic in centroid, near-degenerate classes by a few thousandths of
+#: omega in value, and a start is off by up to a few hundredths.
 CLUSTER_MATCH_SCALE = 0.02
 
 
