@@ -22,6 +22,7 @@ Cases (issue 10's targets, printed with a met / not met line each):
   projection (:mod:`hill.koopman`) at the same truncations.
 
 Run:  .venv/bin/python benchmarks/bench_core.py [--repeat 5] [--grid 40]
+      .venv/bin/python benchmarks/bench_core.py --profile   (the phase table of docs/method.md)
 """
 
 from __future__ import annotations
@@ -209,13 +210,59 @@ def mathieu_grid(n):
           f"wrong verdicts {(sw != exact).sum()} (target 0: {verdict((sw != exact).sum() == 0)})\n")
 
 
+PHASES = ("dense-eig", "selection", "start", "structured", "structured-failed", "correction")
+
+
+def profile(repeat, seed):
+    """The phase table of docs/method.md: ``info["timings"]`` averaged, in ms."""
+    print("## Where the time goes (info['timings'], ms per evaluation, mean of the repeats)\n")
+    print("| case | total | " + " | ".join(PHASES) + " |")
+    print("| --- | --- | " + " | ".join("---" for _ in PHASES) + " |")
+    d = hill.Driveline.offset(5.0, c_d=0.004)
+    nine = lambda depth=0.03: random_system(np.random.default_rng(seed), 9, omega=2.0, depth=depth, vary_mass=True)
+    cases = [("9-DOF (varying M) cold", nine(), None), ("9-DOF warm-started 1% away in depth", nine(), nine(0.0303))]
+    for f0 in (0.3, 1.0):
+        cases += [(f"driveline f0 = {f0} cold", d.system(f0), None),
+                  (f"driveline f0 = {f0} warm-started from f0 / 1.01", d.system(f0), d.system(f0 / 1.01))]
+    for label, s, near in cases:
+        guess = None if near is None else hill.analyze(near, tol=1e-8)
+        hill.analyze(s, tol=1e-8, guess=guess)
+        tot, acc = 0.0, dict.fromkeys(PHASES, 0.0)
+        for _ in range(repeat):
+            r = hill.analyze(s, tol=1e-8, guess=guess)
+            tot += r.info["time"]
+            for k in PHASES:
+                acc[k] += r.info["timings"].get(k, 0.0)
+        print(f"| {label} | {tot / repeat * 1e3:.2f} | " + " | ".join(f"{acc[k] / repeat * 1e3:.2f}" for k in PHASES) + " |")
+    from hill.models import driveline_factory
+
+    fac = driveline_factory(hill.Driveline(c_d=0.004), x="f0", y="offset_deg")
+    row = [fac(f, 5.0) for f in np.linspace(0.05, 4.0, 400)]
+    tot, acc, prev = 0.0, dict.fromkeys(PHASES, 0.0), None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", hill.ConvergenceWarning)
+        for s in row:
+            r = hill.analyze(s, tol=1e-8, guess=prev)
+            prev = r if r.converged else None
+            tot += r.info["time"]
+            for k in PHASES:
+                acc[k] += r.info["timings"].get(k, 0.0)
+    print(f"| Fig. 4(d) row at 5 deg, 400 points, warm along the row | {tot / 400 * 1e3:.2f} | "
+          + " | ".join(f"{acc[k] / 400 * 1e3:.2f}" for k in PHASES) + " |")
+    print()
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--seed", type=int, default=2)
     ap.add_argument("--grid", type=int, default=40)
+    ap.add_argument("--profile", action="store_true", help="print only the phase table of docs/method.md")
     args = ap.parse_args()
     limit_blas_threads(1)  # one evaluation per core, as in sweeps
+    if args.profile:
+        profile(args.repeat, args.seed)
+        return
     nine_dof(args.repeat, args.seed)
     driveline(args.repeat)
     chart_sweep(40, 6)
