@@ -542,7 +542,9 @@ def _clusters(N, lam0, Q0, solve, starts_l, omega):
 
     Returns
     -------
-    list of tuple
+    list of list
+        ``[members, lam_x, Q_x, hosts]`` each, ``Q_x`` a callable (the
+        vectors are built only if the joint step is taken).
     """
     s = lam0.size
     shifts = np.arange(-min(2, N), min(2, N) + 1)
@@ -580,16 +582,27 @@ def _clusters(N, lam0, Q0, solve, starts_l, omega):
         comp = np.flatnonzero(label == label[first])
         if comp.size < 2 or np.unique(cls[comp]).size != comp.size or comp.size > CLUSTER_MAX_SIZE:
             continue  # alone, or a chain through a whole period: Newton alone
-        is_member = np.array([sh[p] == 0 and int(cls[p]) in where for p in comp])
-        members = np.array([where[int(cls[p])] for p in comp[is_member]], dtype=int)
+        is_member = (sh[comp] == 0) & np.isin(cls[comp], solve)
+        members = np.array([where[int(c)] for c in cls[comp[is_member]]], dtype=int)
         extra = comp[~is_member]
-        Qx = np.zeros(Q.shape[:2] + (extra.size,), complex)
-        for i, p in enumerate(extra):
-            Qx[:, :, i] = shifted_copy(Q[:, :, cls[p]], int(sh[p]))
-            Qx[:, :, i] /= np.linalg.norm(Qx[:, :, i])
         hosts = members[np.argmin(np.abs(pts[extra][:, None] - starts_l[members][None, :]), axis=1)]
-        out.append((members, pts[extra].copy(), Qx, hosts))
+        # the extra vectors are built only if the joint step is taken
+        out.append([members, pts[extra].copy(), _copies(Q, cls[extra], sh[extra]), hosts])
     return out
+
+
+def _copies(Q, cls, sh):
+    """A callable giving the unit copies ``Y_{k+m}`` of the classes ``cls`` shifted by ``sh``."""
+    def make():
+        K = Q.shape[0]
+        if cls.size == 0:
+            return np.zeros(Q.shape[:2] + (0,), complex)
+        pad = np.zeros((K + 4,) + Q.shape[1:], complex)
+        pad[2 : K + 2] = Q
+        X = pad[np.arange(K)[:, None] + 2 + sh[None, :], :, cls[None, :]]  # (K, e, n)
+        X = np.ascontiguousarray(np.transpose(X, (0, 2, 1)))
+        return X / np.linalg.norm(X.reshape(-1, X.shape[2]), axis=0)
+    return make
 
 
 def _conjugate_plan(lam0, omega):

@@ -459,7 +459,10 @@ def solve_structured(chain: Chain, N: int, lam0, Q0, tol: float = 0.0, clusters=
         ``(members, lam_x, Q_x, hosts)`` holds the indices of its starts,
         and the values ``(e,)`` and vectors ``(2N+1, n, e)`` of the other
         points of the truncated spectrum expected near them (copies of other
-        classes), each iterated with the factors of start ``hosts[i]``.
+        classes), each iterated with the factors of start ``hosts[i]``
+        (``Q_x`` may be a callable returning them, called only when the
+        joint step is taken; the entries are updated in place, so a
+        cluster is a list).
         While all its members iterate, a cluster's new vectors (the members'
         Newton vectors and the extra points' shift-and-invert images) span a
         subspace on which the problem is projected (Rayleigh-Ritz); its
@@ -474,7 +477,7 @@ def solve_structured(chain: Chain, N: int, lam0, Q0, tol: float = 0.0, clusters=
         return chain.newton(N, lam0, Q0, tol)
     with np.errstate(all="ignore"):  # a diverging start ends as not converged, silently
         return _solve_structured(chain, N, np.array(lam0, dtype=complex), fit_harmonics(np.asarray(Q0, complex), N), tol,
-                                 clusters or [])
+                                 [list(c) for c in clusters or []])
 
 
 def _gather(f, idx):
@@ -528,6 +531,9 @@ def _cluster_step(chain, N, f, active, lam_old, x0, xs, clusters, lam, y0, ys, s
             live.append(c)
     if not live:
         return
+    for c in live:
+        if callable(c[2]):
+            c[2] = c[2]()
     hosts = np.array([pos[int(h)] for c in live for h in c[3]], dtype=int)
     Qx = np.concatenate([c[2] for c in live], axis=2)
     if hosts.size:
