@@ -543,8 +543,9 @@ def _clusters(N, lam0, Q0, solve, starts_l, omega):
     Returns
     -------
     list of list
-        ``[members, lam_x, Q_x, hosts]`` each, ``Q_x`` a callable (the
-        vectors are built only if the joint step is taken).
+        ``[members, lam_x, Q_x, hosts, near]`` each, ``Q_x`` a callable
+        (the vectors are built only if the joint step is taken), ``near``
+        each member's distance to the group's nearest other point.
     """
     s = lam0.size
     shifts = np.arange(-min(2, N), min(2, N) + 1)
@@ -554,14 +555,13 @@ def _clusters(N, lam0, Q0, solve, starts_l, omega):
     with np.errstate(all="ignore"):
         c0 = np.arange(-N, N + 1) @ e.sum(axis=1) / e.sum(axis=(0, 1))
     cen = (c0[:, None] - shifts[None, :]).ravel()  # a copy shifted by m has its centroid moved by -m
-    link = ((np.abs(pts[:, None] - pts[None, :]) < CLUSTER_RADIUS * omega)
-            & (np.abs(cen[:, None] - cen[None, :]) < CLUSTER_CENTROID_GAP))
+    D = np.abs(pts[:, None] - pts[None, :])
+    link = (D < CLUSTER_RADIUS * omega) & (np.abs(cen[:, None] - cen[None, :]) < CLUSTER_CENTROID_GAP)
     if link.sum() == pts.size:  # nothing crowded
         return []
-    cls = np.repeat(np.arange(s), shifts.size)
+    M = shifts.size
+    cls = np.repeat(np.arange(s), M)
     sh = np.tile(shifts, s)
-    where = {int(j): k for k, j in enumerate(solve)}
-    zero = int(np.flatnonzero(shifts == 0)[0])
     # connected components: every point takes the smallest label among its
     # neighbours until none changes (a few rounds: clusters are small; the
     # validation of a sparse-graph routine cost more than this)
@@ -571,23 +571,29 @@ def _clusters(N, lam0, Q0, solve, starts_l, omega):
         if np.array_equal(nxt, label):
             break
         label = nxt
-    sizes = np.bincount(label)
+    sizes = np.bincount(label, minlength=pts.size)
+    first = np.asarray(solve, dtype=int) * M + int(np.flatnonzero(shifts == 0)[0])
+    labs = np.unique(label[first][sizes[label[first]] >= 2])
+    # a class twice in one group is a chain through a whole period, and a
+    # group too large costs more than it saves: both are left to Newton
+    idx = np.flatnonzero(np.isin(label, labs))
+    key, count = np.unique(label[idx] * s + cls[idx], return_counts=True)
+    labs = np.setdiff1d(labs, np.concatenate([key[count > 1] // s, labs[sizes[labs] > CLUSTER_MAX_SIZE]]))
+    solved = np.zeros(s, dtype=bool)
+    solved[solve] = True
+    position = np.full(s, -1)
+    position[solve] = np.arange(len(solve))
+    is_member = (sh == 0) & solved[cls]
+    np.fill_diagonal(D, np.inf)
     out = []
-    done = set()
-    for j in solve:
-        first = int(j) * shifts.size + zero
-        if sizes[label[first]] < 2 or label[first] in done:
-            continue
-        done.add(label[first])
-        comp = np.flatnonzero(label == label[first])
-        if comp.size < 2 or np.unique(cls[comp]).size != comp.size or comp.size > CLUSTER_MAX_SIZE:
-            continue  # alone, or a chain through a whole period: Newton alone
-        is_member = (sh[comp] == 0) & np.isin(cls[comp], solve)
-        members = np.array([where[int(c)] for c in cls[comp[is_member]]], dtype=int)
-        extra = comp[~is_member]
-        hosts = members[np.argmin(np.abs(pts[extra][:, None] - starts_l[members][None, :]), axis=1)]
+    for L in labs:
+        comp = np.flatnonzero(label == L)
+        mp, ep = comp[is_member[comp]], comp[~is_member[comp]]
+        members = position[cls[mp]]
+        hosts = members[np.argmin(D[np.ix_(ep, mp)], axis=1)] if ep.size else members[:0]
+        near = D[np.ix_(mp, comp)].min(axis=1)  # each member's distance to the group's other points
         # the extra vectors are built only if the joint step is taken
-        out.append([members, pts[extra].copy(), _copies(Q, cls[extra], sh[extra]), hosts])
+        out.append([members, pts[ep].copy(), _copies(Q, cls[ep], sh[ep]), hosts, near])
     return out
 
 

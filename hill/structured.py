@@ -279,21 +279,29 @@ class Chain:
     def solve_adjoint(self, f, c0, cs):
         """``z = T(lam)^-H c`` from the same factors."""
         mv = self._mv
-        H = lambda A: np.conj(np.swapaxes(A, -1, -2))
         N = f["N"]
-        SH = H(f["S"])
+        # the conjugate transposes, formed once per set of factors (the left
+        # vectors take several steps with the same ones)
+        fh = f.get("adjoint")
+        if fh is None:
+            H = lambda A: np.conj(np.swapaxes(A, -1, -2))
+            fh = {key: H(f[key]) for key in (("S",) if N == 0 else ("S", "X", "Einv", "G"))}
+            if isinstance(f, dict):
+                f["adjoint"] = fh
+        SH = fh["S"]
         if N == 0:
             return _safe_solve(SH, c0), cs
+        XH, EH, GH = fh["X"], fh["Einv"], fh["G"]
         t = np.empty_like(cs)
         t[N - 1] = cs[N - 1]
         for i in range(N - 2, -1, -1):
-            t[i] = cs[i] - mv(H(f["X"][i + 1]), t[i + 1])
-        red = mv(H(f["X"][0]), t[0])
+            t[i] = cs[i] - mv(XH[i + 1], t[i + 1])
+        red = mv(XH[0], t[0])
         z0 = _safe_solve(SH, c0 - red[0] - red[1])
         zs = np.empty_like(cs)
         prev = np.broadcast_to(z0[None], (2,) + z0.shape)
         for i in range(N):
-            zs[i] = mv(H(f["Einv"][i]), t[i]) - mv(H(f["G"][i]), prev)
+            zs[i] = mv(EH[i], t[i]) - mv(GH[i], prev)
             prev = zs[i]
         return z0, zs
 
@@ -456,13 +464,13 @@ def solve_structured(chain: Chain, N: int, lam0, Q0, tol: float = 0.0, clusters=
         ``remainder``.
     clusters : list of tuple, optional
         Crowded groups of starts solved jointly (dense chain only): each
-        ``(members, lam_x, Q_x, hosts)`` holds the indices of its starts,
+        ``(members, lam_x, Q_x, hosts[, near])`` holds the indices of its starts,
         and the values ``(e,)`` and vectors ``(2N+1, n, e)`` of the other
         points of the truncated spectrum expected near them (copies of other
         classes), each iterated with the factors of start ``hosts[i]``
         (``Q_x`` may be a callable returning them, called only when the
-        joint step is taken; the entries are updated in place, so a
-        cluster is a list).
+        joint step is taken), and optionally each member's distance to the
+        nearest other point (computed from the values otherwise).
         While all its members iterate, a cluster's new vectors (the members'
         Newton vectors and the extra points' shift-and-invert images) span a
         subspace on which the problem is projected (Rayleigh-Ritz); its
@@ -521,13 +529,17 @@ def _cluster_step(chain, N, f, active, lam_old, x0, xs, clusters, lam, y0, ys, s
         if not all(int(j) in pos for j in c[0]):
             continue
         p = np.array([pos[int(j)] for j in c[0]])
-        pts = np.concatenate([lam_old[p], c[1]])
-        d = np.abs(pts[:, None] - pts[None, :])
-        np.fill_diagonal(d, np.inf)
+        if len(c) > 4:
+            near = c[4]  # the members' distances to the group's other points, from the starts
+        else:
+            pts = np.concatenate([lam_old[p], c[1]])
+            d = np.abs(pts[:, None] - pts[None, :])
+            np.fill_diagonal(d, np.inf)
+            near = d.min(axis=1)[: p.size]
         # members whose Newton steps are all well inside their distance to
         # the cluster's other points are converging to distinct eigenvalues
         # (the step is the start's error to first order): no joint step
-        if not np.all(np.abs(step[p]) < CLUSTER_SAFE_STEP * d.min(axis=1)[: p.size]):
+        if not np.all(np.abs(step[p]) < CLUSTER_SAFE_STEP * near):
             live.append(c)
     if not live:
         return
