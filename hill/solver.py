@@ -14,7 +14,7 @@ from .hill_matrix import hill_spectrum
 from .result import ConvergenceWarning, FloquetResult, canonical_exponents, exponent_distance
 from .selection import central_classes, harmonic_energy, select_exponents, shifted_copy
 from .selection import DUPLICATE_EXPONENT_TOL as DUPLICATE_TOL
-from .structured import Chain, fit_harmonics, mean_start, ritz_pairs, solve_structured
+from .structured import CLUSTER_SAFE_STEP, Chain, fit_harmonics, mean_start, ritz_pairs, solve_structured
 from .structured_sparse import SPARSE_MAX_DENSITY, SparseChain
 from .system import PeriodicSystem, _readonly
 
@@ -365,7 +365,7 @@ def _structured_eigenpairs(system, N, start, chain, tol=0.0):
     solve, partner = _conjugate_plan(lam0, omega) if system.is_real else (np.arange(lam0.size), np.zeros(0, int))
     starts_l = lam0[solve].astype(complex)
     starts_v = fit_harmonics(Q0[:, :, solve].astype(complex), N)
-    clusters = [] if isinstance(chain, SparseChain) else _clusters(N, lam0, Q0, solve, starts_l, omega)
+    clusters = [] if isinstance(chain, SparseChain) else _cluster_plan(N, lam0, Q0, solve, starts_l, omega)
     sol = solve_structured(chain, N, starts_l, starts_v, tol, clusters=clusters)
     for round_ in range(REPAIR_ROUNDS + 1):
         if not sol.converged.all():
@@ -513,7 +513,49 @@ def _repair_starts(chain, N, raw, V, centroid, n_solved, partner, starts, starts
     return new or None
 
 
-def _clusters(N, lam0, Q0, solve, starts_l, omega):
+def _cluster_plan(N, lam0, Q0, solve, starts_l, omega):
+    """The clusters of :func:`_clusters` as a plan for the first Newton steps, or ``[]``.
+
+    The links are computed at once (a few array operations); the groups,
+    their hosts and vectors only when a solved start's first Newton step is
+    at least ``CLUSTER_SAFE_STEP`` of its distance to the nearest point it
+    is linked with, the case where the joint step can be taken at all.
+    """
+    links = _links(N, lam0, Q0, omega)
+    if links is None:
+        return []
+    D, link, Q = links
+    zero = min(2, N)  # the position of the shift 0 among -2..2 (or -N..N)
+    first = np.asarray(solve, dtype=int) * (2 * zero + 1) + zero
+    near = np.where(link[first], D[first], np.inf).min(axis=1)
+    if not np.isfinite(near).any():
+        return []
+
+    def plan(step):
+        if np.all(step < CLUSTER_SAFE_STEP * near):
+            return []
+        return _clusters(N, lam0, Q0, solve, starts_l, omega, links)
+
+    return plan
+
+
+def _links(N, lam0, Q0, omega):
+    """Distances and links of every start's copies ``m = -2..2`` (``None`` if no two are linked)."""
+    shifts = np.arange(-min(2, N), min(2, N) + 1)
+    pts = (lam0[:, None] + 1j * omega * shifts[None, :]).ravel()
+    Q = fit_harmonics(Q0.astype(complex), N)
+    e = np.abs(Q) ** 2
+    with np.errstate(all="ignore"):
+        c0 = np.arange(-N, N + 1) @ e.sum(axis=1) / e.sum(axis=(0, 1))
+    cen = (c0[:, None] - shifts[None, :]).ravel()  # a copy shifted by m has its centroid moved by -m
+    D = np.abs(pts[:, None] - pts[None, :])
+    link = (D < CLUSTER_RADIUS * omega) & (np.abs(cen[:, None] - cen[None, :]) < CLUSTER_CENTROID_GAP)
+    np.fill_diagonal(link, False)
+    np.fill_diagonal(D, np.inf)
+    return None if not link.any() else (D, link, Q)
+
+
+def _clusters(N, lam0, Q0, solve, starts_l, omega, links=None):
     """Crowded groups of starts, to be solved jointly (``clusters`` of :func:`hill.structured.solve_structured`).
 
     Separate Newton runs from starts that lie closer together than their
@@ -550,15 +592,12 @@ def _clusters(N, lam0, Q0, solve, starts_l, omega):
     s = lam0.size
     shifts = np.arange(-min(2, N), min(2, N) + 1)
     pts = (lam0[:, None] + 1j * omega * shifts[None, :]).ravel()
-    Q = fit_harmonics(Q0.astype(complex), N)
-    e = np.abs(Q) ** 2
-    with np.errstate(all="ignore"):
-        c0 = np.arange(-N, N + 1) @ e.sum(axis=1) / e.sum(axis=(0, 1))
-    cen = (c0[:, None] - shifts[None, :]).ravel()  # a copy shifted by m has its centroid moved by -m
-    D = np.abs(pts[:, None] - pts[None, :])
-    link = (D < CLUSTER_RADIUS * omega) & (np.abs(cen[:, None] - cen[None, :]) < CLUSTER_CENTROID_GAP)
-    if link.sum() == pts.size:  # nothing crowded
+    if links is None:
+        links = _links(N, lam0, Q0, omega)
+    if links is None:  # nothing crowded
         return []
+    D, link, Q = links
+    link = link | np.eye(pts.size, dtype=bool)  # every point is its own neighbour below
     M = shifts.size
     cls = np.repeat(np.arange(s), M)
     sh = np.tile(shifts, s)
@@ -584,14 +623,13 @@ def _clusters(N, lam0, Q0, solve, starts_l, omega):
     position = np.full(s, -1)
     position[solve] = np.arange(len(solve))
     is_member = (sh == 0) & solved[cls]
-    np.fill_diagonal(D, np.inf)
     out = []
     for L in labs:
         comp = np.flatnonzero(label == L)
         mp, ep = comp[is_member[comp]], comp[~is_member[comp]]
         members = position[cls[mp]]
         hosts = members[np.argmin(D[np.ix_(ep, mp)], axis=1)] if ep.size else members[:0]
-        near = D[np.ix_(mp, comp)].min(axis=1)  # each member's distance to the group's other points
+        near = np.where(link[np.ix_(mp, comp)] & (D[np.ix_(mp, comp)] < np.inf), D[np.ix_(mp, comp)], np.inf).min(axis=1)  # to the points it is linked with
         # the extra vectors are built only if the joint step is taken
         out.append([members, pts[ep].copy(), _copies(Q, cls[ep], sh[ep]), hosts, near])
     return out

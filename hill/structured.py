@@ -462,7 +462,7 @@ def solve_structured(chain: Chain, N: int, lam0, Q0, tol: float = 0.0, clusters=
         bound on the step not taken is below ``REMAINDER_FRACTION * tol``
         (default 0: only at the rounding level).  The bound is reported as
         ``remainder``.
-    clusters : list of tuple, optional
+    clusters : list of tuple or callable, optional
         Crowded groups of starts solved jointly (dense chain only): each
         ``(members, lam_x, Q_x, hosts[, near])`` holds the indices of its starts,
         and the values ``(e,)`` and vectors ``(2N+1, n, e)`` of the other
@@ -470,7 +470,9 @@ def solve_structured(chain: Chain, N: int, lam0, Q0, tol: float = 0.0, clusters=
         classes), each iterated with the factors of start ``hosts[i]``
         (``Q_x`` may be a callable returning them, called only when the
         joint step is taken), and optionally each member's distance to the
-        nearest other point (computed from the values otherwise).
+        nearest other point (computed from the values otherwise).  A
+        callable is a plan: called once with the first Newton steps'
+        moduli ``(m,)``, it returns the clusters.
         While all its members iterate, a cluster's new vectors (the members'
         Newton vectors and the extra points' shift-and-invert images) span a
         subspace on which the problem is projected (Rayleigh-Ritz); its
@@ -484,8 +486,10 @@ def solve_structured(chain: Chain, N: int, lam0, Q0, tol: float = 0.0, clusters=
     if hasattr(chain, "newton"):  # a sparse chain (hill.structured_sparse) iterates itself
         return chain.newton(N, lam0, Q0, tol)
     with np.errstate(all="ignore"):  # a diverging start ends as not converged, silently
+        if not callable(clusters):
+            clusters = [list(c) for c in clusters or []]
         return _solve_structured(chain, N, np.array(lam0, dtype=complex), fit_harmonics(np.asarray(Q0, complex), N), tol,
-                                 [list(c) for c in clusters or []])
+                                 clusters)
 
 
 def _gather(f, idx):
@@ -649,6 +653,11 @@ def _solve_structured(chain: Chain, N: int, lam, Q, tol, clusters) -> Structured
         scale_x = np.where(good, nx, 1.0)
         y0[active] = np.where(good[:, None], x0 / scale_x[:, None], a0)
         ys[:, :, active] = np.where(good[None, None, :, None], xs / scale_x[None, None, :, None], a_s)
+        if callable(clusters):
+            # a plan: the clusters, given the first Newton steps (none when
+            # every step is small next to the start's distance to its
+            # neighbours, at no further cost)
+            clusters = [list(c) for c in clusters(np.abs(step))]
         if clusters and it <= CLUSTER_ITERATIONS:
             _cluster_step(chain, N, f, active, la, x0, xs, clusters, lam, y0, ys, step,
                           scale=CLUSTER_MATCH_SCALE * omega)
