@@ -207,6 +207,35 @@ def test_warm_start_whose_classes_cross_the_window_edge_is_repaired_in_place(i):
     _agree(warm, hill.analyze(s, tol=1e-8, solver="dense"), floquet_ref.analyze(s, tol=1e-8), s.omega)
 
 
+def _first_order_of(s):
+    """``x' = A(t) x`` of a constant-mass second-order system (A has its one harmonic)."""
+    n = s.n
+    Mi = np.linalg.inv(s.fourier("M", 1)[1])
+    K, C = s.fourier("K", 1), s.fourier("C", 1)
+    A = np.zeros((3, 2 * n, 2 * n), complex)
+    A[1, :n, n:] = np.eye(n)
+    for h in range(3):
+        A[h, n:, :n], A[h, n:, n:] = -Mi @ K[h], -Mi @ C[h]
+    return hill.PeriodicSystem.first_order(s.omega, {0: A[1].real, 1: ((A[2] + A[0]).real, (1j * (A[2] - A[0])).real)})
+
+
+def test_joint_cluster_step_on_a_first_order_system(monkeypatch):
+    # The joint step's projected problem is linear for x' = A x (a standard
+    # eigenproblem of the projected A); a 6-DOF system at 20% modulation,
+    # warm-started 5% away, takes it, and must give the dense path's and
+    # the monodromy's exponents.
+    import hill.structured as structured
+
+    used = []
+    take = structured._take_ritz
+    monkeypatch.setattr(structured, "_take_ritz", lambda *a, **k: used.append(1) or take(*a, **k))
+    make = lambda d: _first_order_of(random_system(np.random.default_rng(3), 6, omega=2.0, depth=d, vary_mass=False))
+    s = make(0.2)
+    fast = hill.analyze(s, tol=1e-8, guess=hill.analyze(make(0.21), tol=1e-8))
+    assert used and fast.info["eigensolvers"] == ["structured"]
+    _agree(fast, hill.analyze(s, tol=1e-8, solver="dense"), floquet_ref.analyze(s, tol=1e-8), s.omega)
+
+
 def test_unrepairable_starts_are_refused_and_the_dense_path_decides():
     # All starts equal: every Newton run lands on one class, which the class
     # check must refuse (a silent duplicate would drop classes).
