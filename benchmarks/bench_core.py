@@ -141,7 +141,7 @@ def chart_sweep(nx, ny, ys=None):
         warnings.simplefilter("ignore", hill.ConvergenceWarning)
         for solver, warm in (("dense", False), ("auto", False), ("auto", True)):
             t = time.perf_counter()
-            stable, final = [], {}
+            stable, final, failed = [], {}, 0
             for row in systems:
                 prev = None
                 for s in row:
@@ -149,13 +149,15 @@ def chart_sweep(nx, ny, ys=None):
                     prev = r if r.converged else None
                     stable.append(r.stable)
                     final[r.info["eigensolvers"][-1]] = final.get(r.info["eigensolvers"][-1], 0) + 1
-            out[(solver, warm)] = ((time.perf_counter() - t) / (nx * ny), np.array(stable), final)
-    base, vd, _ = out[("dense", False)]
-    print("| solver | per point | ratio to dense | verdicts differing from dense | last level solved by |")
-    print("| --- | --- | --- | --- | --- |")
-    for (solver, warm), (t, v, final) in out.items():
+                    failed += "structured-failed" in r.info["timings"]
+            out[(solver, warm)] = ((time.perf_counter() - t) / (nx * ny), np.array(stable), final, failed)
+    base, vd, _, _ = out[("dense", False)]
+    print("| solver | per point | ratio to dense | verdicts differing from dense | last level solved by "
+          "| points with a failed structured attempt |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    for (solver, warm), (t, v, final, failed) in out.items():
         name = "dense" if solver == "dense" else ("structured, warm along rows" if warm else "structured, cold")
-        print(f"| {name} | {t * 1e3:.2f} ms | {base / t:.1f}x | {(v != vd).sum()} | {final} |")
+        print(f"| {name} | {t * 1e3:.2f} ms | {base / t:.1f}x | {(v != vd).sum()} | {final} | {failed} |")
     print()
 
 
