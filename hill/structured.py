@@ -525,9 +525,10 @@ def _cluster_step(chain, N, f, active, lam_old, x0, xs, clusters, lam, y0, ys, s
 
     Overwrites, for the members, the new values ``lam``, vectors ``y0, ys``
     (unit norm) and the ``step`` (positions in ``active``); updates the
-    clusters' extra points.
+    clusters' extra points.  Returns which positions were replaced.
     """
     pos = {int(g): i for i, g in enumerate(active)}
+    replaced = np.zeros(active.size, dtype=bool)
     live = []
     for c in clusters:
         if not all(int(j) in pos for j in c[0]):
@@ -546,7 +547,7 @@ def _cluster_step(chain, N, f, active, lam_old, x0, xs, clusters, lam, y0, ys, s
         if not np.all(np.abs(step[p]) < CLUSTER_SAFE_STEP * near):
             live.append(c)
     if not live:
-        return
+        return replaced
     for c in live:
         if callable(c[2]):
             c[2] = c[2]()
@@ -582,7 +583,9 @@ def _cluster_step(chain, N, f, active, lam_old, x0, xs, clusters, lam, y0, ys, s
         except np.linalg.LinAlgError:
             continue
         for i, (c, p, B) in enumerate(items):
-            _take_ritz(c, p, B, Zq[i], theta[i], cvec[i], g, K, n, k, N, active, lam_old, lam, y0, ys, step, scale)
+            if _take_ritz(c, p, B, Zq[i], theta[i], cvec[i], g, K, n, k, N, active, lam_old, lam, y0, ys, step, scale):
+                replaced[p] = True
+    return replaced
 
 
 def _take_ritz(c, p, B, Zq, theta, cvec, g, K, n, k, N, active, lam_old, lam, y0, ys, step, scale):
@@ -594,7 +597,7 @@ def _take_ritz(c, p, B, Zq, theta, cvec, g, K, n, k, N, active, lam_old, lam, y0
     ok = np.flatnonzero(np.isfinite(theta))
     near = ok[np.argsort(np.abs(theta[ok] - sigma), kind="stable")[:g]]
     if near.size < g:
-        return
+        return False
     Y = (Zq @ cvec[:, near]).reshape(K, n, g)
     Y = Y / np.linalg.norm(Y.reshape(K * n, g), axis=0)
     # each point (member or extra) takes the Ritz pair nearest to it in
@@ -618,6 +621,7 @@ def _take_ritz(c, p, B, Zq, theta, cvec, g, K, n, k, N, active, lam_old, lam, y0
         r = match[p.size + a]
         lam_x[a] = theta[near][r]
         c[2][:, :, a] = Y[:, :, r]
+    return True
 
 
 def _solve_structured(chain: Chain, N: int, lam, Q, tol, clusters) -> StructuredSolution:
@@ -658,9 +662,10 @@ def _solve_structured(chain: Chain, N: int, lam, Q, tol, clusters) -> Structured
             # every step is small next to the start's distance to its
             # neighbours, at no further cost)
             clusters = [list(c) for c in clusters(np.abs(step))]
+        ritz = None
         if clusters and it <= CLUSTER_ITERATIONS:
-            _cluster_step(chain, N, f, active, la, x0, xs, clusters, lam, y0, ys, step,
-                          scale=CLUSTER_MATCH_SCALE * omega)
+            ritz = _cluster_step(chain, N, f, active, la, x0, xs, clusters, lam, y0, ys, step,
+                                 scale=CLUSTER_MATCH_SCALE * omega)
         a = np.abs(step)
         prev = last[active]
         # the next step, bounded by the last reduction ratio applied once
@@ -676,7 +681,11 @@ def _solve_structured(chain: Chain, N: int, lam, Q, tol, clusters) -> Structured
                 if p and len(p) == len(c[0]) and not fin[p].all():
                     fin[p] = False
         remainder[active] = np.where(a <= floor, 0.0, np.minimum(predicted, a))
-        last[active] = a
+        # a Rayleigh-Ritz replacement is not a Newton step: the bound on the
+        # next steps needs two Newton steps after it (measured: with the
+        # replacement as e_{k-1}, the driveline warm-started at f0 = 1.5
+        # stopped with an exponent 1.3e-11 off and a bound of 7e-12)
+        last[active] = a if ritz is None else np.where(ritz, np.inf, a)
         keep = fin if it < MAX_ITERATIONS else np.ones_like(fin)  # the last round keeps them all
         idx = active[keep]
         fin_f["S"][idx] = f["S"][keep]

@@ -207,6 +207,27 @@ def test_warm_start_whose_classes_cross_the_window_edge_is_repaired_in_place(i):
     _agree(warm, hill.analyze(s, tol=1e-8, solver="dense"), floquet_ref.analyze(s, tol=1e-8), s.omega)
 
 
+def test_step_bound_after_a_joint_step_covers_the_newton_error(monkeypatch):
+    # The Newton stop rule bounds the step not taken by e_k^2 / e_{k-1};
+    # a Rayleigh-Ritz replacement is not a Newton step and must not serve as
+    # e_{k-1}.  With it, the driveline warm-started at f0 = 1.5 stopped with
+    # an exponent 1.3e-11 from the dense eigenvalue of the same truncation
+    # and an error estimate of 7e-12.  Against the dense path at the same
+    # truncation (same correction formula) the difference is the Newton
+    # error plus the dense eigensolver's rounding (1e-14 here; 1e-13 allowed).
+    import hill.structured as structured
+
+    used = []
+    take = structured._take_ritz
+    monkeypatch.setattr(structured, "_take_ritz", lambda *a, **k: used.append(1) or take(*a, **k))
+    d = hill.Driveline.offset(5.0, c_d=0.004)
+    s = d.system(1.5)
+    warm = hill.analyze(s, tol=1e-8, guess=hill.analyze(d.system(1.5 / 1.01), tol=1e-8))
+    assert used and "structured" in warm.info["eigensolvers"]
+    same = hill.analyze(s, harmonics=warm.harmonics, solver="dense")
+    assert wrapped_error(warm.exponents, same.exponents, s.omega) <= warm.error_estimate + 1e-13
+
+
 def _first_order_of(s):
     """``x' = A(t) x`` of a constant-mass second-order system (A has its one harmonic)."""
     n = s.n
