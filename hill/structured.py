@@ -98,10 +98,14 @@ CLUSTER_ITERATIONS = 1
 #: A cluster is left to separate Newton runs when each member's first
 #: Newton step is below this fraction of its distance to the cluster's other
 #: points: Newton's basin around an eigenvalue reaches about half-way to the
-#: next, and a step this small relative to it is already in the quadratic
-#: regime of its own root (the 9-DOF random systems' near-degenerate pairs
-#: at 0.004 omega, warm from 1% away: steps of 1e-4 omega).
-CLUSTER_SAFE_STEP = 0.1
+#: next, and a step well inside it is in the regime of its own root (the
+#: 9-DOF random systems' near-degenerate pairs at 0.004 omega, warm from 1%
+#: away: steps of 1e-4 omega).  Only speed depends on it.  Measured on the
+#: Fig. 4(d) row at 5 deg (400 points, warm along the row): 7.0 / 6.3 / 5.7 /
+#: 5.6 ms a point at 0.1 / 0.2 / 0.3 / 0.5, 4 points with a failed
+#: structured attempt at each (17 without clusters); on the coarse 40 x 5
+#: rows (steps of 0.1 in f0) 14 / 15 / 15 at 0.1 / 0.3 / 0.5.
+CLUSTER_SAFE_STEP = 0.3
 
 #: A cluster's Ritz pairs go to its points by centroid distance plus value
 #: distance over this fraction of omega: copies of one class differ by one
