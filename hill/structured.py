@@ -30,7 +30,11 @@ basin set by the distance to the other eigenvalues of the truncation.  (On
 the central block alone, ``S(lam) v = 0``, the same iteration is slowed by
 the poles of ``S``, the eigenvalues of the chains, which sit next to the
 roots at every combination resonance.)  All exponents are iterated as one
-batch.
+batch.  Starts crowded closer than their error (with the other classes'
+copies) are solved jointly in the first iteration: the problem is projected
+on the span of their Newton vectors and their neighbours' shift-and-invert
+images (Rayleigh-Ritz, no further factorisation), so that two of them cannot
+converge to one eigenpair (``clusters`` of :func:`solve_structured`).
 
 The result is verified, never assumed: :mod:`hill.solver` accepts the
 eigenpairs only when every iteration converged and the ``s`` eigenpairs are
