@@ -14,7 +14,7 @@ from .hill_matrix import hill_spectrum
 from .result import ConvergenceWarning, FloquetResult, canonical_exponents, exponent_distance
 from .selection import central_classes, harmonic_energy, select_exponents, shifted_copy
 from .selection import DUPLICATE_EXPONENT_TOL as DUPLICATE_TOL
-from .structured import Chain, fit_harmonics, mean_start, ritz_pairs, solve_structured
+from .structured import CLUSTER_SAFE_STEP, Chain, fit_harmonics, mean_start, ritz_pairs, solve_structured
 from .structured_sparse import SPARSE_MAX_DENSITY, SparseChain
 from .system import PeriodicSystem, _readonly
 
@@ -135,6 +135,33 @@ REPAIR_ROUNDS = 1
 #: eigenvector next to the found one.
 RITZ_STEPS = 3
 
+#: Starts (with every class's copies) closer than this fraction of omega are
+#: solved as one cluster (:func:`_clusters`).  Newton's basin around an
+#: eigenvalue is about half the distance to the next one, and starts from a
+#: neighbouring point or a coarser level are off by up to a few hundredths
+#: of omega (the driveline's N = 2 -> 4 change at f0 = 1 is 1.4e-3 omega; a
+#: step of 0.1 in f0 on the Fig. 4(d) chart moves its exponents by up to
+#: 2e-2 omega).  Only speed depends on it; measured on that chart, 200
+#: points warm-started along rows (2-10 deg): structured attempts failing
+#: the class check 34 / 14 / 14 / 12 at 0.02 / 0.04 / 0.06 / 0.1, the
+#: 9-DOF and driveline benchmarks unchanged (a cluster whose Newton steps
+#: are already small is skipped, see
+#: :data:`hill.structured.CLUSTER_SAFE_STEP`).
+CLUSTER_RADIUS = 0.06
+
+#: ... and whose start vectors' centroids differ by less than this many
+#: harmonics.  Inverse iteration tells apart eigenvectors that live on
+#: different harmonics from their starts alone: the 9-DOF random systems'
+#: modes at 2 and 4 with omega = 2 fold onto their conjugates' copies two
+#: and four harmonics away, and separate Newton runs found every class there
+#: in 2-3 steps.  The crowded clusters of the driveline (modes of similar
+#: segments; a mode and its conjugate's copy one harmonic away at the strip
+#: edge) stay within it.
+CLUSTER_CENTROID_GAP = 1.5
+
+#: Largest cluster solved jointly (points); larger ones are left to Newton.
+CLUSTER_MAX_SIZE = 48
+
 
 #: ``balance=None`` balances the coordinates of second-order systems with at
 #: least this many of them (finite-element models, whose coordinates mix
@@ -205,10 +232,8 @@ def _solve(system: PeriodicSystem, N: int, start=None, chain=None, timings=None,
         found = _structured_eigenpairs(system, N, start, chain, tol)
         if found is None and N > MIN_HARMONICS:
             _tick(timings, "structured-failed", t0)
-            if isinstance(chain, SparseChain):
-                fresh = _picked(_dense_classes(system, MIN_HARMONICS, timings), pick)
-            else:
-                fresh = _dense(system, MIN_HARMONICS, timings, pick)["start"]
+            # only the classes are wanted: no left vectors, no corrections
+            fresh = _picked(_dense_classes(system, MIN_HARMONICS, timings), pick)
             t0 = time.perf_counter()
             found = _structured_eigenpairs(system, N, fresh, chain, tol)
         if found is not None:
@@ -340,7 +365,8 @@ def _structured_eigenpairs(system, N, start, chain, tol=0.0):
     solve, partner = _conjugate_plan(lam0, omega) if system.is_real else (np.arange(lam0.size), np.zeros(0, int))
     starts_l = lam0[solve].astype(complex)
     starts_v = fit_harmonics(Q0[:, :, solve].astype(complex), N)
-    sol = solve_structured(chain, N, starts_l, starts_v, tol)
+    clusters = [] if isinstance(chain, SparseChain) else _cluster_plan(N, lam0, Q0, solve, starts_l, omega)
+    sol = solve_structured(chain, N, starts_l, starts_v, tol, clusters=clusters)
     for round_ in range(REPAIR_ROUNDS + 1):
         if not sol.converged.all():
             return None
@@ -351,7 +377,7 @@ def _structured_eigenpairs(system, N, start, chain, tol=0.0):
         centroid = energy.sum(axis=2) @ np.arange(-N, N + 1)
         if central_classes(raw, V, centroid, omega):
             break
-        new = _repair_starts(chain, N, raw, V, centroid, solve.size, partner, starts_l, starts_v, omega) if round_ < REPAIR_ROUNDS else None
+        new = _repair_starts(chain, N, raw, V, centroid, solve.size, partner, starts_l, starts_v, omega, system.is_real) if round_ < REPAIR_ROUNDS else None
         if new is None:
             return None
         idx = np.array(sorted(new))
@@ -413,7 +439,7 @@ def _splice(sol, idx, part):
     )
 
 
-def _repair_starts(chain, N, raw, V, centroid, n_solved, partner, starts, starts_v, omega):
+def _repair_starts(chain, N, raw, V, centroid, n_solved, partner, starts, starts_v, omega, real=False):
     """New starts for the solved eigenpairs that broke the class check, or None.
 
     * Two eigenpairs that are copies of one class: the solved one restarts
@@ -462,7 +488,15 @@ def _repair_starts(chain, N, raw, V, centroid, n_solved, partner, starts, starts
                 break
         else:
             return None
-    lo, hi = _window(np.delete(centroid, list(new)))
+    if real:
+        # a real system's classes come with their conjugates (centroid -c):
+        # the window that holds both members of every pair is [-1/2, 1/2)
+        # (the largest-gap window of the rest, taken otherwise, put the edge
+        # on either side of such pairs on a third of the warm-started Fig.
+        # 4(d) points that failed the check, and its shifts broke it again)
+        lo, hi = -0.5, 0.5
+    else:
+        lo, hi = _window(np.delete(centroid, list(new)))
     out = (centroid < lo) | (centroid >= hi)
     for j in np.flatnonzero(out):
         if j in new:
@@ -477,6 +511,142 @@ def _repair_starts(chain, N, raw, V, centroid, n_solved, partner, starts, starts
             return None
         new[int(j)] = (raw[j] + 1j * m * omega, shifted_copy(V[:, :nq, j], m))
     return new or None
+
+
+def _cluster_plan(N, lam0, Q0, solve, starts_l, omega):
+    """The clusters of :func:`_clusters` as a plan for the first Newton steps, or ``[]``.
+
+    The links are computed at once (a few array operations); the groups,
+    their hosts and vectors only when a solved start's first Newton step is
+    at least ``CLUSTER_SAFE_STEP`` of its distance to the nearest point it
+    is linked with, the case where the joint step can be taken at all.
+    """
+    links = _links(N, lam0, Q0, omega)
+    if links is None:
+        return []
+    D, link, Q = links
+    zero = min(2, N)  # the position of the shift 0 among -2..2 (or -N..N)
+    first = np.asarray(solve, dtype=int) * (2 * zero + 1) + zero
+    near = np.where(link[first], D[first], np.inf).min(axis=1)
+    if not np.isfinite(near).any():
+        return []
+
+    def plan(step):
+        if np.all(step < CLUSTER_SAFE_STEP * near):
+            return []
+        return _clusters(N, lam0, Q0, solve, starts_l, omega, links)
+
+    return plan
+
+
+def _links(N, lam0, Q0, omega):
+    """Distances and links of every start's copies ``m = -2..2`` (``None`` if no two are linked)."""
+    shifts = np.arange(-min(2, N), min(2, N) + 1)
+    pts = (lam0[:, None] + 1j * omega * shifts[None, :]).ravel()
+    Q = fit_harmonics(Q0.astype(complex), N)
+    e = np.abs(Q) ** 2
+    with np.errstate(all="ignore"):
+        c0 = np.arange(-N, N + 1) @ e.sum(axis=1) / e.sum(axis=(0, 1))
+    cen = (c0[:, None] - shifts[None, :]).ravel()  # a copy shifted by m has its centroid moved by -m
+    D = np.abs(pts[:, None] - pts[None, :])
+    link = (D < CLUSTER_RADIUS * omega) & (np.abs(cen[:, None] - cen[None, :]) < CLUSTER_CENTROID_GAP)
+    np.fill_diagonal(link, False)
+    np.fill_diagonal(D, np.inf)
+    return None if not link.any() else (D, link, Q)
+
+
+def _clusters(N, lam0, Q0, solve, starts_l, omega, links=None):
+    """Crowded groups of starts, to be solved jointly (``clusters`` of :func:`hill.structured.solve_structured`).
+
+    Separate Newton runs from starts that lie closer together than their
+    error (modulo ``i omega``, counting every class's copies) may converge
+    to one eigenpair, or not at all: the driveline at ``f0 = 1`` has eight
+    exponents within ``0.005 omega`` of the real axis and eight more at the
+    strip edge, where separate runs from the previous level collided or
+    stalled and the dense path decided.  The points (every class shifted by
+    ``m = -2..2`` harmonics, ``(lam + i m omega, Y_{k+m})``) are grouped by
+    links shorter than ``CLUSTER_RADIUS * omega`` between points whose
+    start centroids differ by less than ``CLUSTER_CENTROID_GAP``; a group holding a solved
+    start and at least one other point is a cluster: its solved starts are
+    its members, the other points its extra vectors, each iterated with the
+    factors of its nearest member.
+
+    Parameters
+    ----------
+    N : int
+    lam0, Q0 : ndarray
+        Every start (all classes, mirrored ones included).
+    solve : ndarray of int
+        Indices of ``lam0`` that are solved.
+    starts_l : ndarray
+        The solved starts (positions are the members' indices).
+    omega : float
+
+    Returns
+    -------
+    list of list
+        ``[members, lam_x, Q_x, hosts, near]`` each, ``Q_x`` a callable
+        (the vectors are built only if the joint step is taken), ``near``
+        each member's distance to the group's nearest other point.
+    """
+    s = lam0.size
+    shifts = np.arange(-min(2, N), min(2, N) + 1)
+    pts = (lam0[:, None] + 1j * omega * shifts[None, :]).ravel()
+    if links is None:
+        links = _links(N, lam0, Q0, omega)
+    if links is None:  # nothing crowded
+        return []
+    D, link, Q = links
+    link = link | np.eye(pts.size, dtype=bool)  # every point is its own neighbour below
+    M = shifts.size
+    cls = np.repeat(np.arange(s), M)
+    sh = np.tile(shifts, s)
+    # connected components: every point takes the smallest label among its
+    # neighbours until none changes (a few rounds: clusters are small; the
+    # validation of a sparse-graph routine cost more than this)
+    label = np.arange(pts.size)
+    while True:
+        nxt = np.where(link, label[None, :], pts.size).min(axis=1)
+        if np.array_equal(nxt, label):
+            break
+        label = nxt
+    sizes = np.bincount(label, minlength=pts.size)
+    first = np.asarray(solve, dtype=int) * M + int(np.flatnonzero(shifts == 0)[0])
+    labs = np.unique(label[first][sizes[label[first]] >= 2])
+    # a class twice in one group is a chain through a whole period, and a
+    # group too large costs more than it saves: both are left to Newton
+    idx = np.flatnonzero(np.isin(label, labs))
+    key, count = np.unique(label[idx] * s + cls[idx], return_counts=True)
+    labs = np.setdiff1d(labs, np.concatenate([key[count > 1] // s, labs[sizes[labs] > CLUSTER_MAX_SIZE]]))
+    solved = np.zeros(s, dtype=bool)
+    solved[solve] = True
+    position = np.full(s, -1)
+    position[solve] = np.arange(len(solve))
+    is_member = (sh == 0) & solved[cls]
+    out = []
+    for L in labs:
+        comp = np.flatnonzero(label == L)
+        mp, ep = comp[is_member[comp]], comp[~is_member[comp]]
+        members = position[cls[mp]]
+        hosts = members[np.argmin(D[np.ix_(ep, mp)], axis=1)] if ep.size else members[:0]
+        near = np.where(link[np.ix_(mp, comp)] & (D[np.ix_(mp, comp)] < np.inf), D[np.ix_(mp, comp)], np.inf).min(axis=1)  # to the points it is linked with
+        # the extra vectors are built only if the joint step is taken
+        out.append([members, pts[ep].copy(), _copies(Q, cls[ep], sh[ep]), hosts, near])
+    return out
+
+
+def _copies(Q, cls, sh):
+    """A callable giving the unit copies ``Y_{k+m}`` of the classes ``cls`` shifted by ``sh``."""
+    def make():
+        K = Q.shape[0]
+        if cls.size == 0:
+            return np.zeros(Q.shape[:2] + (0,), complex)
+        pad = np.zeros((K + 4,) + Q.shape[1:], complex)
+        pad[2 : K + 2] = Q
+        X = pad[np.arange(K)[:, None] + 2 + sh[None, :], :, cls[None, :]]  # (K, e, n)
+        X = np.ascontiguousarray(np.transpose(X, (0, 2, 1)))
+        return X / np.linalg.norm(X.reshape(-1, X.shape[2]), axis=0)
+    return make
 
 
 def _conjugate_plan(lam0, omega):

@@ -30,7 +30,11 @@ basin set by the distance to the other eigenvalues of the truncation.  (On
 the central block alone, ``S(lam) v = 0``, the same iteration is slowed by
 the poles of ``S``, the eigenvalues of the chains, which sit next to the
 roots at every combination resonance.)  All exponents are iterated as one
-batch.
+batch.  Starts crowded closer than their error (with the other classes'
+copies) are solved jointly in the first iteration: the problem is projected
+on the span of their Newton vectors and their neighbours' shift-and-invert
+images (Rayleigh-Ritz, no further factorisation), so that two of them cannot
+converge to one eigenpair (``clusters`` of :func:`solve_structured`).
 
 The result is verified, never assumed: :mod:`hill.solver` accepts the
 eigenpairs only when every iteration converged and the ``s`` eigenpairs are
@@ -85,6 +89,33 @@ WORKSPACES = 16
 #: condition numbers of one step were up to 100 times the dense path's (and
 #: the rounding estimate with them); three steps agree with it to 1e-6.
 LEFT_STEPS = 3
+
+
+#: Newton iterations in which a cluster of starts (``clusters`` of
+#: :func:`solve_structured`) is solved jointly by Rayleigh-Ritz; after them
+#: its members, now distinct eigenpairs to about the square of their start
+#: error, go on separately.  One was enough for the driveline at f0 = 1
+#: (sixteen exponents within 0.005 omega, starts from the previous level
+#: 1.4e-3 omega off: 2-3 iterations in all, every class found).
+CLUSTER_ITERATIONS = 1
+
+#: A cluster is left to separate Newton runs when each member's first
+#: Newton step is below this fraction of its distance to the cluster's other
+#: points: Newton's basin around an eigenvalue reaches about half-way to the
+#: next, and a step well inside it is in the regime of its own root (the
+#: 9-DOF random systems' near-degenerate pairs at 0.004 omega, warm from 1%
+#: away: steps of 1e-4 omega).  Only speed depends on it.  Measured on the
+#: Fig. 4(d) row at 5 deg (400 points, warm along the row): 7.0 / 6.3 / 5.7 /
+#: 5.6 ms a point at 0.1 / 0.2 / 0.3 / 0.5, 4 points with a failed
+#: structured attempt at each (17 without clusters); on the coarse 40 x 5
+#: rows (steps of 0.1 in f0) 14 / 15 / 15 at 0.1 / 0.3 / 0.5.
+CLUSTER_SAFE_STEP = 0.3
+
+#: A cluster's Ritz pairs go to its points by centroid distance plus value
+#: distance over this fraction of omega: copies of one class differ by one
+#: harmonic in centroid, near-degenerate classes by a few thousandths of
+#: omega in value, and a start is off by up to a few hundredths.
+CLUSTER_MATCH_SCALE = 0.02
 
 
 class Chain:
@@ -256,21 +287,29 @@ class Chain:
     def solve_adjoint(self, f, c0, cs):
         """``z = T(lam)^-H c`` from the same factors."""
         mv = self._mv
-        H = lambda A: np.conj(np.swapaxes(A, -1, -2))
         N = f["N"]
-        SH = H(f["S"])
+        # the conjugate transposes, formed once per set of factors (the left
+        # vectors take several steps with the same ones)
+        fh = f.get("adjoint")
+        if fh is None:
+            H = lambda A: np.conj(np.swapaxes(A, -1, -2))
+            fh = {key: H(f[key]) for key in (("S",) if N == 0 else ("S", "X", "Einv", "G"))}
+            if isinstance(f, dict):
+                f["adjoint"] = fh
+        SH = fh["S"]
         if N == 0:
             return _safe_solve(SH, c0), cs
+        XH, EH, GH = fh["X"], fh["Einv"], fh["G"]
         t = np.empty_like(cs)
         t[N - 1] = cs[N - 1]
         for i in range(N - 2, -1, -1):
-            t[i] = cs[i] - mv(H(f["X"][i + 1]), t[i + 1])
-        red = mv(H(f["X"][0]), t[0])
+            t[i] = cs[i] - mv(XH[i + 1], t[i + 1])
+        red = mv(XH[0], t[0])
         z0 = _safe_solve(SH, c0 - red[0] - red[1])
         zs = np.empty_like(cs)
         prev = np.broadcast_to(z0[None], (2,) + z0.shape)
         for i in range(N):
-            zs[i] = mv(H(f["Einv"][i]), t[i]) - mv(H(f["G"][i]), prev)
+            zs[i] = mv(EH[i], t[i]) - mv(GH[i], prev)
             prev = zs[i]
         return z0, zs
 
@@ -414,7 +453,7 @@ def mean_start(system: PeriodicSystem):
     return lam, (v / np.linalg.norm(v, axis=0, keepdims=True))[None]
 
 
-def solve_structured(chain: Chain, N: int, lam0, Q0, tol: float = 0.0) -> StructuredSolution:
+def solve_structured(chain: Chain, N: int, lam0, Q0, tol: float = 0.0, clusters=None) -> StructuredSolution:
     """Refine eigenpairs of the truncation ``N`` from starts ``(lam0, Q0)``.
 
     Parameters
@@ -431,6 +470,22 @@ def solve_structured(chain: Chain, N: int, lam0, Q0, tol: float = 0.0) -> Struct
         bound on the step not taken is below ``REMAINDER_FRACTION * tol``
         (default 0: only at the rounding level).  The bound is reported as
         ``remainder``.
+    clusters : list of tuple or callable, optional
+        Crowded groups of starts solved jointly (dense chain only): each
+        ``(members, lam_x, Q_x, hosts[, near])`` holds the indices of its starts,
+        and the values ``(e,)`` and vectors ``(2N+1, n, e)`` of the other
+        points of the truncated spectrum expected near them (copies of other
+        classes), each iterated with the factors of start ``hosts[i]``
+        (``Q_x`` may be a callable returning them, called only when the
+        joint step is taken), and optionally each member's distance to the
+        nearest other point (computed from the values otherwise).  A
+        callable is a plan: called once with the first Newton steps'
+        moduli ``(m,)``, it returns the clusters.
+        While all its members iterate, a cluster's new vectors (the members'
+        Newton vectors and the extra points' shift-and-invert images) span a
+        subspace on which the problem is projected (Rayleigh-Ritz); its
+        members take the Ritz pairs whose centroids are nearest zero, one
+        each, so that two of them cannot converge to one eigenpair.
 
     Returns
     -------
@@ -439,10 +494,145 @@ def solve_structured(chain: Chain, N: int, lam0, Q0, tol: float = 0.0) -> Struct
     if hasattr(chain, "newton"):  # a sparse chain (hill.structured_sparse) iterates itself
         return chain.newton(N, lam0, Q0, tol)
     with np.errstate(all="ignore"):  # a diverging start ends as not converged, silently
-        return _solve_structured(chain, N, np.array(lam0, dtype=complex), fit_harmonics(np.asarray(Q0, complex), N), tol)
+        if not callable(clusters):
+            clusters = [list(c) for c in clusters or []]
+        return _solve_structured(chain, N, np.array(lam0, dtype=complex), fit_harmonics(np.asarray(Q0, complex), N), tol,
+                                 clusters)
 
 
-def _solve_structured(chain: Chain, N: int, lam, Q, tol) -> StructuredSolution:
+def _gather(f, idx):
+    """Factors of the batch entries ``idx`` (a new batch, copied)."""
+    out = {"N": f["N"]}
+    for key, val in f.items():
+        if key == "N":
+            continue
+        out[key] = val[idx] if key in ("S", "d00") else val[:, :, idx]
+    return out
+
+
+def _centroids(Y, k):
+    e = np.abs(Y) ** 2
+    return k @ e.sum(axis=1) / e.sum(axis=(0, 1))
+
+
+def _greedy_match(cost):
+    """Column for each row of a square ``cost``: the cheapest remaining pair first."""
+    g = cost.shape[0]
+    out = np.empty(g, dtype=int)
+    c = cost.astype(float).copy()
+    for _ in range(g):
+        a, b = np.unravel_index(np.argmin(c), c.shape)
+        out[a] = b
+        c[a, :] = np.inf
+        c[:, b] = np.inf
+    return out
+
+
+def _cluster_step(chain, N, f, active, lam_old, x0, xs, clusters, lam, y0, ys, step, scale=1.0):
+    """Rayleigh-Ritz on each active cluster's new subspace (see :func:`solve_structured`).
+
+    Overwrites, for the members, the new values ``lam``, vectors ``y0, ys``
+    (unit norm) and the ``step`` (positions in ``active``); updates the
+    clusters' extra points.  Returns which positions were replaced.
+    """
+    pos = {int(g): i for i, g in enumerate(active)}
+    replaced = np.zeros(active.size, dtype=bool)
+    live = []
+    for c in clusters:
+        if not all(int(j) in pos for j in c[0]):
+            continue
+        p = np.array([pos[int(j)] for j in c[0]])
+        if len(c) > 4:
+            near = c[4]  # the members' distances to the group's other points, from the starts
+        else:
+            pts = np.concatenate([lam_old[p], c[1]])
+            d = np.abs(pts[:, None] - pts[None, :])
+            np.fill_diagonal(d, np.inf)
+            near = d.min(axis=1)[: p.size]
+        # members whose Newton steps are all well inside their distance to
+        # the cluster's other points are converging to distinct eigenvalues
+        # (the step is the start's error to first order): no joint step
+        if not np.all(np.abs(step[p]) < CLUSTER_SAFE_STEP * near):
+            live.append(c)
+    if not live:
+        return replaced
+    for c in live:
+        if callable(c[2]):
+            c[2] = c[2]()
+    hosts = np.array([pos[int(h)] for c in live for h in c[3]], dtype=int)
+    Qx = np.concatenate([c[2] for c in live], axis=2)
+    if hosts.size:
+        e0, es = _split(Qx, N)
+        fe = _gather(f, hosts)
+        u0, us = chain.solve(fe, *chain.apply_derivative(fe, e0, es))
+        X_ext = _join(u0, us, N)
+    else:
+        X_ext = Qx
+    K, n = 2 * N + 1, chain.n
+    k = np.arange(-N, N + 1)
+    X_all = _join(x0, xs, N)
+    # the bases, grouped by size so that each group is projected and solved
+    # as one stack (a loop over small clusters cost as much as the Newton
+    # iteration itself)
+    groups: dict = {}
+    at = 0
+    for c in live:
+        e = c[1].size
+        p = np.array([pos[int(j)] for j in c[0]])
+        B = np.concatenate([X_all[:, :, p], X_ext[:, :, at : at + e]], axis=2).reshape(K * n, -1)
+        at += e
+        if np.all(np.isfinite(B)):
+            groups.setdefault(B.shape[1], []).append((c, p, B))
+    for g, items in groups.items():
+        Bs = np.stack([B for _, _, B in items])
+        Zq, _ = np.linalg.qr(Bs)
+        try:
+            theta, cvec = _rayleigh_ritz(chain, N, Zq)
+        except np.linalg.LinAlgError:
+            continue
+        for i, (c, p, B) in enumerate(items):
+            if _take_ritz(c, p, B, Zq[i], theta[i], cvec[i], g, K, n, k, N, active, lam_old, lam, y0, ys, step, scale):
+                replaced[p] = True
+    return replaced
+
+
+def _take_ritz(c, p, B, Zq, theta, cvec, g, K, n, k, N, active, lam_old, lam, y0, ys, step, scale):
+    """Hand one cluster's Ritz pairs to its points (see :func:`_cluster_step`)."""
+    members, lam_x = c[0], c[1]
+    e = lam_x.size
+    old = np.concatenate([lam_old[p], lam_x])
+    sigma = old.mean()
+    ok = np.flatnonzero(np.isfinite(theta))
+    near = ok[np.argsort(np.abs(theta[ok] - sigma), kind="stable")[:g]]
+    if near.size < g:
+        return False
+    Y = (Zq @ cvec[:, near]).reshape(K, n, g)
+    Y = Y / np.linalg.norm(Y.reshape(K * n, g), axis=0)
+    # each point (member or extra) takes the Ritz pair nearest to it in
+    # centroid and value: copies of one class differ by whole harmonics
+    # in centroid, so this keeps every point on its own copy (the
+    # members' copies were chosen as a consistent set by the level or
+    # point they come from), and near-degenerate classes apart by value
+    cen = _centroids(Y, k)
+    cen_old = _centroids(B.reshape(K, n, g), k)
+    cost = (np.abs(cen[None, :] - cen_old[:, None])
+            + np.abs(theta[near][None, :] - old[:, None]) / max(scale, np.finfo(float).tiny))
+    match = _greedy_match(cost)
+    for a in range(p.size):
+        i, r = p[a], match[a]
+        lam[active[i]] = theta[near][r]
+        step[i] = theta[near][r] - lam_old[i]
+        y0[active[i]] = Y[N, :, r]
+        ys[:, 0, active[i]] = Y[N + 1 :, :, r]
+        ys[:, 1, active[i]] = Y[N - 1 :: -1, :, r]
+    for a in range(e):
+        r = match[p.size + a]
+        lam_x[a] = theta[near][r]
+        c[2][:, :, a] = Y[:, :, r]
+    return True
+
+
+def _solve_structured(chain: Chain, N: int, lam, Q, tol, clusters) -> StructuredSolution:
     omega = chain.omega
     m = lam.size
     y0, ys = _split(Q, N)
@@ -475,6 +665,15 @@ def _solve_structured(chain: Chain, N: int, lam, Q, tol) -> StructuredSolution:
         scale_x = np.where(good, nx, 1.0)
         y0[active] = np.where(good[:, None], x0 / scale_x[:, None], a0)
         ys[:, :, active] = np.where(good[None, None, :, None], xs / scale_x[None, None, :, None], a_s)
+        if callable(clusters):
+            # a plan: the clusters, given the first Newton steps (none when
+            # every step is small next to the start's distance to its
+            # neighbours, at no further cost)
+            clusters = [list(c) for c in clusters(np.abs(step))]
+        ritz = None
+        if clusters and it <= CLUSTER_ITERATIONS:
+            ritz = _cluster_step(chain, N, f, active, la, x0, xs, clusters, lam, y0, ys, step,
+                                 scale=CLUSTER_MATCH_SCALE * omega)
         a = np.abs(step)
         prev = last[active]
         # the next step, bounded by the last reduction ratio applied once
@@ -482,8 +681,19 @@ def _solve_structured(chain: Chain, N: int, lam, Q, tol) -> StructuredSolution:
         predicted = np.where(np.isfinite(prev) & (a <= QUADRATIC_RATIO * prev), a**2 / prev, np.inf)
         floor = STEP_EPS_FACTOR * eps * (np.abs(la) + N * omega + 1.0)
         fin = (a <= floor) | (predicted <= np.maximum(floor, REMAINDER_FRACTION * tol)) | ~ok
+        if clusters and it < CLUSTER_ITERATIONS:
+            # a cluster's members stop together (its subspace needs them all)
+            pos = {int(g): i for i, g in enumerate(active)}
+            for c in clusters:
+                p = [pos[int(j)] for j in c[0] if int(j) in pos]
+                if p and len(p) == len(c[0]) and not fin[p].all():
+                    fin[p] = False
         remainder[active] = np.where(a <= floor, 0.0, np.minimum(predicted, a))
-        last[active] = a
+        # a Rayleigh-Ritz replacement is not a Newton step: the bound on the
+        # next steps needs two Newton steps after it (measured: with the
+        # replacement as e_{k-1}, the driveline warm-started at f0 = 1.5
+        # stopped with an exponent 1.3e-11 off and a bound of 7e-12)
+        last[active] = a if ritz is None else np.where(ritz, np.inf, a)
         keep = fin if it < MAX_ITERATIONS else np.ones_like(fin)  # the last round keeps them all
         idx = active[keep]
         fin_f["S"][idx] = f["S"][keep]
@@ -637,6 +847,38 @@ def ritz_pairs(chain: Chain, N: int, sigma: complex, Y0, steps: int = 2):
     Y = Y / np.linalg.norm(Y.reshape(K * n, -1), axis=0)
     order = np.argsort(np.abs(theta - sigma))
     return theta[order], Y[:, :, order]
+
+
+def _rayleigh_ritz(chain: Chain, N: int, Zq):
+    """Eigenpairs of the polynomial problem projected on orthonormal bases.
+
+    ``Zq`` (c, K n, g): ``c`` bases of ``g`` columns; returns ``theta``
+    (c, P' g) and the coefficient vectors ``c`` (c, g, P' g), ``P' = P - 1``.
+    """
+    K, n = 2 * N + 1, chain.n
+    nb, _, g = Zq.shape
+    blocks = chain._workspace.get(("coef", N))
+    if blocks is None:
+        blocks = chain._workspace[("coef", N)] = _coefficient_blocks(chain, N)
+    Z = np.moveaxis(Zq, 0, 1).reshape(K, n, nb * g)  # every basis's columns at once
+    CZ = _apply_blocks(blocks, Z, N).reshape(chain.P, K * n, nb, g)
+    Cr = np.einsum("cai,racb->rcib", Zq.conj(), CZ)  # projected C_r, (R, c, g, g)
+    if chain.P == 2:
+        # C0 + theta C1 with C1 = Z^H (-I) Z = -I up to rounding: a standard problem
+        return np.linalg.eig(np.linalg.solve(-Cr[1], Cr[0]))
+    # quadratic: companion [[0, I], [-C0, -C1]] v = lam [[I, 0], [0, C2]] v; the
+    # projected mass C2 is the mass harmonics seen by the basis, invertible
+    # when the mass is, which turns the pencil into a standard problem (a
+    # QZ of the same size costs 5-10 times more).  A singular C2 raises, and
+    # the cluster is left to Newton alone; an ill-conditioned one only gives
+    # poorer starts, which Newton and the class check after it judge.
+    A = np.zeros((nb, 2 * g, 2 * g), complex)
+    A[:, :g, g:] = np.eye(g)
+    A[:, g:, :g] = -Cr[0]
+    A[:, g:, g:] = -Cr[1]
+    A[:, g:] = np.linalg.solve(Cr[2], A[:, g:])
+    theta, c = np.linalg.eig(A)
+    return theta, c[:, :g]
 
 
 def _broadcast(f, b):

@@ -158,6 +158,105 @@ def test_driveline_agrees_with_dense_and_time_domain():
     assert not fast.stable
 
 
+def test_crowded_classes_of_the_driveline_are_solved_jointly(monkeypatch):
+    # f0 = 1: eight exponents within 0.01 omega of the real axis and eight at
+    # the strip edge (similar segments).  Separate Newton runs from a
+    # neighbouring point collide or stall there (the dense path used to
+    # decide); the joint Rayleigh-Ritz step of a cluster must find every
+    # class, on the structured path, cold and warm.
+    import hill.solver as solver
+
+    d = hill.Driveline.offset(5.0, c_d=0.004)
+    s = d.system(1.0)
+    prev = hill.analyze(d.system(1.0 / 1.01), tol=1e-8)
+    dense = hill.analyze(s, tol=1e-8, solver="dense")
+    lam = dense.exponents
+    gap = np.abs(lam[:, None] - lam[None, :]) + np.diag(np.full(lam.size, np.inf))
+    assert np.sum(gap.min(axis=1) < 0.01 * s.omega) >= 12  # the case is as crowded as stated
+    ref = floquet_ref.analyze(s, tol=1e-8)
+    cold = hill.analyze(s, tol=1e-8)
+    warm = hill.analyze(s, tol=1e-8, guess=prev)
+    for fast in (cold, warm):
+        _agree(fast, dense, ref, s.omega)
+        assert fast.info["eigensolvers"][-1] == "structured"
+    assert warm.info["eigensolvers"] == ["structured"]
+    assert "structured-failed" not in warm.info["timings"]
+    # without clusters the same warm start fails the class check at N = 5
+    # (so the assertions above do test the joint step)
+    monkeypatch.setattr(solver, "CLUSTER_RADIUS", 0.0)
+    start = prev.info["start"]
+    assert _structured_eigenpairs(s, prev.harmonics, start, Chain(s), 1e-8) is None
+
+
+@pytest.mark.parametrize("i", [5, 9])
+def test_warm_start_whose_classes_cross_the_window_edge_is_repaired_in_place(i):
+    # Fig. 4(d) at 8 deg, a step of 0.1 in f0: classes near the strip edge
+    # move their centroids past +-1/2.  A real system's classes come with
+    # conjugates (centroid -c), so the repair moves them into [-1/2, 1/2);
+    # the largest-gap window used before split such pairs and these points
+    # went back to a dense start.  The repaired set must be the dense
+    # path's, and the time-domain monodromy's, exponents.
+    from hill.models import driveline_factory
+
+    fac = driveline_factory(hill.Driveline(c_d=0.004), x="f0", y="offset_deg")
+    F = np.linspace(0.05, 4.0, 40)
+    s = fac(F[i], 8.0)
+    warm = hill.analyze(s, tol=1e-8, guess=hill.analyze(fac(F[i - 1], 8.0), tol=1e-8))
+    assert warm.info["eigensolvers"] == ["structured"]
+    assert "structured-failed" not in warm.info["timings"]
+    _agree(warm, hill.analyze(s, tol=1e-8, solver="dense"), floquet_ref.analyze(s, tol=1e-8), s.omega)
+
+
+def test_step_bound_after_a_joint_step_covers_the_newton_error(monkeypatch):
+    # The Newton stop rule bounds the step not taken by e_k^2 / e_{k-1};
+    # a Rayleigh-Ritz replacement is not a Newton step and must not serve as
+    # e_{k-1}.  With it, the driveline warm-started at f0 = 1.5 stopped with
+    # an exponent 1.3e-11 from the dense eigenvalue of the same truncation
+    # and an error estimate of 7e-12.  Against the dense path at the same
+    # truncation (same correction formula) the difference is the Newton
+    # error plus the dense eigensolver's rounding (1e-14 here; 1e-13 allowed).
+    import hill.structured as structured
+
+    used = []
+    take = structured._take_ritz
+    monkeypatch.setattr(structured, "_take_ritz", lambda *a, **k: used.append(1) or take(*a, **k))
+    d = hill.Driveline.offset(5.0, c_d=0.004)
+    s = d.system(1.5)
+    warm = hill.analyze(s, tol=1e-8, guess=hill.analyze(d.system(1.5 / 1.01), tol=1e-8))
+    assert used and "structured" in warm.info["eigensolvers"]
+    same = hill.analyze(s, harmonics=warm.harmonics, solver="dense")
+    assert wrapped_error(warm.exponents, same.exponents, s.omega) <= warm.error_estimate + 1e-13
+
+
+def _first_order_of(s):
+    """``x' = A(t) x`` of a constant-mass second-order system (A has its one harmonic)."""
+    n = s.n
+    Mi = np.linalg.inv(s.fourier("M", 1)[1])
+    K, C = s.fourier("K", 1), s.fourier("C", 1)
+    A = np.zeros((3, 2 * n, 2 * n), complex)
+    A[1, :n, n:] = np.eye(n)
+    for h in range(3):
+        A[h, n:, :n], A[h, n:, n:] = -Mi @ K[h], -Mi @ C[h]
+    return hill.PeriodicSystem.first_order(s.omega, {0: A[1].real, 1: ((A[2] + A[0]).real, (1j * (A[2] - A[0])).real)})
+
+
+def test_joint_cluster_step_on_a_first_order_system(monkeypatch):
+    # The joint step's projected problem is linear for x' = A x (a standard
+    # eigenproblem of the projected A); a 6-DOF system at 20% modulation,
+    # warm-started 5% away, takes it, and must give the dense path's and
+    # the monodromy's exponents.
+    import hill.structured as structured
+
+    used = []
+    take = structured._take_ritz
+    monkeypatch.setattr(structured, "_take_ritz", lambda *a, **k: used.append(1) or take(*a, **k))
+    make = lambda d: _first_order_of(random_system(np.random.default_rng(3), 6, omega=2.0, depth=d, vary_mass=False))
+    s = make(0.2)
+    fast = hill.analyze(s, tol=1e-8, guess=hill.analyze(make(0.21), tol=1e-8))
+    assert used and fast.info["eigensolvers"] == ["structured"]
+    _agree(fast, hill.analyze(s, tol=1e-8, solver="dense"), floquet_ref.analyze(s, tol=1e-8), s.omega)
+
+
 def test_unrepairable_starts_are_refused_and_the_dense_path_decides():
     # All starts equal: every Newton run lands on one class, which the class
     # check must refuse (a silent duplicate would drop classes).
