@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 import warnings
 
@@ -205,6 +206,25 @@ def _sort_key(lam: np.ndarray) -> np.ndarray:
     return np.lexsort((lam.imag, -np.round(lam.real, 12)))
 
 
+def _state_scale(system: PeriodicSystem) -> float:
+    """Size of the first-order matrix ``M0^-1 (K, C)`` of a second-order system (1 for first order).
+
+    The Hill pencil's eigenvalues are of its size's square root, and their
+    vectors' velocity parts of its size: a mass of 1e-293 against a unit
+    stiffness (found by the fuzz test) passed the pencil-entry check and
+    overflowed in the condition numbers.
+    """
+    if system.order == 1:
+        return 1.0
+    from .system import _evaluate_many
+
+    Mc = system.coefficients["M"]
+    ts = np.arange(16) * system.period / 16  # M(t) itself: its mean may be singular when M(t) is not
+    s_min = float(np.linalg.svd(_evaluate_many(Mc, system.omega, ts), compute_uv=False)[:, -1].min())
+    c = {k: float(np.abs(v).sum(axis=0).max()) for k, v in system.coefficients.items() if k != "M"}
+    return (c["K"] + c["C"]) / s_min if s_min > 0 else math.inf
+
+
 def _pencil_scale(system: PeriodicSystem, N: int) -> float:
     """Norm estimate of the truncated Hill pencil: |A| + N omega |B|."""
     if system.order == 1:
@@ -229,18 +249,31 @@ def _solve(system: PeriodicSystem, N: int, start=None, chain=None, timings=None,
     """
     t0 = time.perf_counter()
     if start is not None and chain is not None:
-        found = _structured_eigenpairs(system, N, start, chain, tol)
+        found = _structured_or_none(system, N, start, chain, tol)
         if found is None and N > MIN_HARMONICS:
             _tick(timings, "structured-failed", t0)
             # only the classes are wanted: no left vectors, no corrections
             fresh = _picked(_dense_classes(system, MIN_HARMONICS, timings), pick)
             t0 = time.perf_counter()
-            found = _structured_eigenpairs(system, N, fresh, chain, tol)
+            found = _structured_or_none(system, N, fresh, chain, tol)
         if found is not None:
             _tick(timings, "structured", t0)
             return _finish(system, N, *found, timings=timings)
         _tick(timings, "structured-failed", t0)
     return _dense(system, N, timings, pick)
+
+
+def _structured_or_none(system, N, start, chain, tol):
+    """:func:`_structured_eigenpairs`, with a singular block (an exactly singular chain) as a failure.
+
+    A chain block is exactly singular where the structured elimination
+    meets a zero pivot (seen with a mass whose mean is zero, ``M(t)`` a
+    rotation): the dense path then decides, as for any failed check.
+    """
+    try:
+        return _structured_eigenpairs(system, N, start, chain, tol)
+    except np.linalg.LinAlgError:
+        return None
 
 
 def _picked(start, pick):
@@ -990,8 +1023,8 @@ def analyze(
                 f"harmonics={harmonics} makes a Hill matrix of {rows} rows ({16e-9 * rows**2:.3g} GB), "
                 f"more than the {MAX_ROWS} rows any eigensolver here can take"
             )
-    with np.errstate(over="ignore", invalid="ignore"):
-        scale = _pencil_scale(system, max(max_harmonics, harmonics or 0))
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        scale = max(_pencil_scale(system, max(max_harmonics, harmonics or 0)), _state_scale(system))
     if not scale <= MAX_PENCIL_SCALE:
         raise ValueError(
             f"the Hill matrix of this system has entries of size {scale:.3g} (omega = {system.omega:.3g}), "

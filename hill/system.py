@@ -319,7 +319,17 @@ class PeriodicSystem:
             _CERTIFIED_MASSES[key] = True
 
     def _check_mass_samples(self, Mc: np.ndarray, H: int) -> None:
-        """The check itself: the one-SVD mean bound, a Cholesky-certified floor, else the doubling samples."""
+        """The check itself: the one-SVD mean bound, a Cholesky-certified floor, else the bisected samples.
+
+        All three run on ``M / max |M_h|``: condition numbers do not change,
+        and norms and squares of tiny masses no longer underflow (a mass of
+        size 1e-293, ``m (1 + cos t)``, had its modulation's norm round to
+        zero and passed the mean test although singular at ``t = pi``).
+        """
+        scale = float(np.max(np.abs(Mc)))
+        if not (scale > 0 and math.isfinite(scale)):
+            raise ValueError("M(t) is singular or nearly so: its coefficients are all zero")
+        Mc = Mc / scale
         with np.errstate(all="ignore"):
             sv = np.linalg.svd(Mc, compute_uv=False)  # every harmonic at once, shared by the three tests
         if H and (self._mass_certified_by_mean(Mc, sv) or self._mass_certified_by_floor(Mc, sv)):
@@ -343,7 +353,7 @@ class PeriodicSystem:
             if h[weak].min() <= T / MASS_MAX_SAMPLES:
                 raise ValueError(
                     f"M(t) may be singular between its samples: over the period its smallest singular "
-                    f"value is only bounded below by {float(lower.min()):.3g} (largest {upper:.3g}); "
+                    f"value is only bounded below by {scale * float(lower.min()):.3g} (largest {scale * upper:.3g}); "
                     f"condition not certified below {MAX_MASS_CONDITION:.0e}"
                 )
             mid = ts[weak] + 0.5 * h[weak]
@@ -417,7 +427,11 @@ class PeriodicSystem:
         their mean (misalignment, small asymmetry) pass with one SVD.
         """
         H = (Mc.shape[0] - 1) // 2
-        e = float(sum(np.linalg.norm(Mc[k]) for k in range(Mc.shape[0]) if k != H))
+        scale = float(np.max(np.abs(Mc)))
+        if not (scale > 0 and math.isfinite(scale)):
+            return False
+        # norms of the scaled blocks: the squares of tiny entries would underflow
+        e = scale * float(sum(np.linalg.norm(Mc[k] / scale) for k in range(Mc.shape[0]) if k != H))
         if sv is None:
             with np.errstate(all="ignore"):
                 sv = np.linalg.svd(Mc, compute_uv=False)

@@ -171,3 +171,35 @@ def test_mass_check_bisects_to_a_dip_and_refuses_a_singular_mass():
     t = np.linspace(0.0, np.pi / f0, 20001)
     det = np.linalg.det(M0 + np.cos(2 * f0 * t)[:, None, None] * Mc + np.sin(2 * f0 * t)[:, None, None] * Ms)
     assert det.min() < 0 < det.max()
+
+
+def test_tiny_singular_mass_is_refused():
+    # m (1 + cos t) with m = 2.4e-293 (found by the fuzz test): singular at
+    # t = pi; the squares in a Frobenius norm underflowed, the modulation
+    # looked like zero and the mean test certified it
+    m = 2.4393957707621618e-293
+    with pytest.raises(ValueError, match="singular"):
+        hill.PeriodicSystem.from_fourier(1.0, M={0: [[m]], 1: ([[m]], [[0.0]])}, K=[[1.0]])
+    Mc = np.array([[[m / 2]], [[m]], [[m / 2]]], dtype=complex)
+    assert not hill.PeriodicSystem._mass_certified_by_mean(Mc)
+    # the same shape at ordinary size is refused too, and a regular tiny mass accepted
+    with pytest.raises(ValueError, match="singular"):
+        hill.PeriodicSystem.from_fourier(1.0, M={0: [[1.0]], 1: ([[1.0]], [[0.0]])}, K=[[1.0]])
+    s = hill.PeriodicSystem.from_fourier(1.0, M={0: [[m]], 1: ([[0.5 * m]], [[0.0]])}, K=[[1.0]])
+    assert s.n == 1
+
+
+def test_mass_with_zero_mean_is_analysed_or_flagged_never_a_traceback():
+    # M(t) a rotation (orthogonal at every t, mean zero): the structured
+    # chain meets an exactly singular block; the dense path must take over
+    # and the result say whether it converged (here it does not at the
+    # default truncation limit: the monodromy differs by 0.1)
+    import warnings
+
+    s = hill.PeriodicSystem.from_fourier(1.0, M={0: np.zeros((2, 2)), 1: (np.eye(2), np.array([[0, 1.0], [-1, 0]]))},
+                                         K=np.eye(2))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", hill.ConvergenceWarning)
+        r = hill.analyze(s, tol=1e-6)
+    assert "structured" not in r.info["eigensolvers"][-1]
+    assert r.converged == (r.error_estimate <= 1e-6)
