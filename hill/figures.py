@@ -55,11 +55,13 @@ __all__ = ["PANELS", "Panel", "PanelResult", "make_figures", "draw_panel", "main
 #: most 8 harmonics for 1e-8 on every panel except near the edge of Figs. 8d
 #: and 9d (tau = tau_max), where M(t) comes close to singular (det M(t)
 #: changes sign from about 9 deg) and the series converges ever more slowly
-#: (15 harmonics at 7.5 deg).  Uncapped, those points grew to the 2400-row
-#: default limit and Fig. 8d took 398 s for one chart, 360 s of it in 45
-#: analyses that still did not converge; capped here they are reported
-#: unconverged (flagged, not hidden) after at most an 882-row matrix: 73 s.
-FIGURE_MAX_HARMONICS = 24
+#: (15 harmonics at 7.5 deg, and many points not even at 66).  Uncapped, one
+#: Fig. 8d chart took 398 s, 360 s of it in 45 analyses that still did not
+#: converge at the 2400-row default limit; at 24 harmonics Figs. 8d and 9d
+#: took 880 s of chart time, at 12 one Fig. 9d chart 20 s (123 of its 434
+#: analyses not converged, all above about 7 deg).  Those are reported in the
+#: panel text, and their verdicts carry their error estimates.
+FIGURE_MAX_HARMONICS = 12
 
 #: Points of the whirl map (r_d values) and of the Campbell diagram (speeds) of Fig. 3.
 FIG3_POINTS = (16, 60)
@@ -229,7 +231,7 @@ def _chart_key(model, panel: Panel, fixed: dict, tol, settings, grid) -> str:
 
 
 #: Version of the traced-chart cache files (bumped when their content changes).
-CACHE_VERSION = 2
+CACHE_VERSION = 3
 
 
 def _cached(cache, key):
