@@ -284,7 +284,8 @@ def plot_traced(boundaries, ax=None, zones=None, style=None, raster=(900, 300), 
 
     The fill is the classifier of the traced curves
     (:meth:`hill.trace.BoundaryList.stable_mask`) on a raster finer than the
-    figure's pixels; the curves are drawn over it exactly as traced, in the
+    figure's pixels, except where the nearest scan point failed (no
+    verdict, e.g. a singular ``M(t)``), which is cross-hatched in red; the curves are drawn over it exactly as traced, in the
     colour and dash pattern of their zone's family (:data:`FAMILY_STYLES`),
     so that a zone narrower than a pixel still shows as its two curves.
 
@@ -313,6 +314,12 @@ def plot_traced(boundaries, ax=None, zones=None, style=None, raster=(900, 300), 
     (x0, x1), (y0, y1) = boundaries.x_range, boundaries.y_range
     x, y = np.linspace(x0, x1, int(raster[0])), np.linspace(y0, y1, int(raster[1]))
     unstable = (~boundaries.stable_mask(x, y)).astype(float)
+    failed = _failed_cells(boundaries.scan, x, y)
+    if failed.any():  # no verdict there (the analysis failed, e.g. M(t) singular): not drawn as unstable
+        unstable[failed] = 0.0
+        cs = ax.contourf(x, y, failed.astype(float), levels=[0.5, 1.5], colors="none", hatches=["xx"])
+        cs.set_edgecolor(FAILED_COLOR)
+        cs.set_linewidth(0.0)
     if unstable.any():
         if style.get("fill"):
             ax.contourf(x, y, unstable, levels=[0.5, 1.5], colors=[style["fill"]], antialiased=True)
@@ -336,6 +343,16 @@ def plot_traced(boundaries, ax=None, zones=None, style=None, raster=(900, 300), 
     if label is None:
         return None
     return Patch(facecolor=style.get("fill") or "white", hatch=style.get("hatch"), edgecolor="0.35", label=label)
+
+
+def _failed_cells(scan, x, y) -> np.ndarray:
+    """Raster points ``(y, x)`` whose nearest scan point failed (no verdict)."""
+    nx, ny = scan.x.size, scan.y.size
+    fx = (np.asarray(x) - scan.x[0]) / ((scan.x[-1] - scan.x[0]) or 1.0) * (nx - 1)
+    fy = (np.asarray(y) - scan.y[0]) / ((scan.y[-1] - scan.y[0]) or 1.0) * (ny - 1)
+    ix = np.clip(np.rint(fx), 0, nx - 1).astype(int)
+    iy = np.clip(np.rint(fy), 0, ny - 1).astype(int)
+    return np.asarray(scan.failed)[np.ix_(iy, ix)]
 
 
 #: Offsets (points) tried, in order, for a zone id around its tip; past the
@@ -517,6 +534,9 @@ def traced_figure(boundaries, zones, key, labels, title: str = "", grids=(), pat
     for k, (b, zs, label) in enumerate(zip(boundaries, zones, labels)):
         style = OVERLAY_STYLES[min(k, len(OVERLAY_STYLES) - 1)]
         handles.append(plot_traced(b, ax=ax, zones=zs, style=style, label=label))
+    if any(np.asarray(b.scan.failed).any() for b in boundaries):
+        handles.append(Patch(facecolor="none", edgecolor=FAILED_COLOR, hatch="xx",
+                             label="no verdict (analysis failed)"))
     for f in FAMILY_STYLES:
         if any(z.families == f for z in key):
             color, dash = FAMILY_STYLES[f]
