@@ -1,10 +1,12 @@
 """The paper's Figures 3-9, computed and drawn in one call.
 
 :func:`make_figures` computes every panel named in the captions of
-DeSmidt et al., Sec. 4, writes one PNG per panel into a folder together with
-``summary.md`` (a short text per panel: the unstable zones found, their
-speed range, the least parameter at which each appears, and the predicted
-resonance nearest to it), and returns the results.
+DeSmidt et al., Sec. 4, each chart by tracing its stability boundaries
+(:func:`hill.trace_boundaries`), draws it (:func:`draw_panel`: regions
+bounded by the traced curves, zone ids at their tips, a key), writes one PNG
+per panel into a folder together with ``summary.md`` and ``summary.json``
+(every zone: formula, kind, families, tip, speed extent), and returns the
+results.
 
 Panels (the text names the parameters; the speed windows of Figs. 6-9 are
 our choice, centred on the zones the captions name):
