@@ -43,7 +43,8 @@ class Zone:
         for an unlabelled curve.
     kind : str
         ``"principal"``, ``"sum"``, ``"difference"``, ``"whirl"``,
-        ``"unpredicted"`` (a label the table does not hold) or
+        ``"unpredicted"`` (a label the table does not hold), ``"?"`` (no
+        table given) or
         ``"unlabelled"`` (no label: no predicted zone near the curve's
         lowest point, as for a piece of a zone's boundary that a corner
         cut off).
@@ -100,8 +101,8 @@ def traced_zones(boundaries, table=None) -> tuple[Zone, ...]:
         Curves with fewer than two points are left out.
     table : hill.resonance.ResonanceTable, optional
         Predicted resonances; gives each labelled zone its kind and
-        predicted speed (without it, kind and speed are read from the label
-        alone: ``"whirl"`` or ``"unpredicted"`` and NaN).
+        predicted speed (without it, only whirl has a kind; other labelled
+        zones get kind ``"?"`` and speed NaN).
 
     Returns
     -------
@@ -133,7 +134,8 @@ def traced_zones(boundaries, table=None) -> tuple[Zone, ...]:
             formula, kind, families, f_pred = row.formula, str(row.kind), row.families, float(row.f0)
         elif label:
             formula, _, families = label.partition(", ")
-            kind, f_pred = "unpredicted", float("nan")
+            # a label the table does not hold, or no table to look it up in
+            kind, f_pred = ("unpredicted" if rows else "?"), float("nan")
         else:
             # the labeller found no predicted zone near the curve's lowest
             # point (often a piece of a zone's boundary cut off by a corner)

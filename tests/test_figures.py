@@ -135,6 +135,9 @@ def test_traced_zones_group_by_label_and_find_tips():
     assert first.tip == (0.56, 2.0) and first.curves == (0, 1) and first.f0_predicted == pytest.approx(row.f0)
     assert whirl.kind == "whirl" and whirl.tip == (2.0, 0.0)
     assert loose.kind == "unlabelled" and loose.tip == (3.1, 4.0)
+    # without a table only whirl has a kind; the formula still comes from the label
+    bare = traced_zones(curves)
+    assert bare[0].kind == "?" and bare[0].formula == "(f_phi+f1)/2" and bare[1].kind == "whirl"
     # two overlays: one id per label, at the lower tip, extent over both
     other = traced_zones([_curve([[0.50, 10], [0.555, 1.0], [0.60, 10]], label)], table)
     key = panel_zones([zones, other])
