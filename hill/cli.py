@@ -876,6 +876,7 @@ def _run_table(args, out) -> int:
         factory = driveline_factory(model, x="f0", y=tip_axis)
         model = factory.model(0.5 * (r.start + r.stop), y_range[1])[0]  # verified at the range's top
     table = predict(model, (r.start, r.stop), k_max=args.k_max)
+    zones = None
     if tip_axis is not None:
         from .trace import trace_boundaries
         from .zones import traced_zones
@@ -885,7 +886,7 @@ def _run_table(args, out) -> int:
         with _executor(getattr(args, "jobs", None)) as ex:
             traced = trace_boundaries(factory, (min(r.start, r.stop), max(r.start, r.stop)), y_range,
                                       executor=ex, tol=args.tol)
-        table = table.with_tips(traced_zones(traced, table), tip_axis)
+        zones = traced_zones(traced, table)
     if not args.no_verify:
         if not args.quiet:
             print(f"hill table: verifying {len(table)} predicted zones with Hill's method ...",
@@ -895,17 +896,12 @@ def _run_table(args, out) -> int:
             kw["scan_points"] = r.count
         if args.points is not None:
             kw["points"] = args.points
-        tips, name = table.rows, table.tip_parameter
         table = table.verify(model, **kw)
-        if name:  # verification rebuilds the rows: carry the tips over
-            from dataclasses import replace as _replace
-
-            tip_of = {(t.formula, t.families, t.kind): t.tip for t in tips}
-            table = _replace(table, rows=tuple(_replace(row, tip=tip_of.get((row.formula, row.families, row.kind)))
-                                               for row in table.rows), tip_parameter=name)
         if not args.quiet and "time" in table.info:
             print(f"hill table: {table.info.get('evaluations', '?')} Floquet evaluations, "
                   f"{table.info['time']:.1f} s", file=sys.stderr)
+    if zones is not None:  # after verification, which rebuilds the rows
+        table = table.with_tips(zones, tip_axis)
     if args.format == "json":
         buf = io.StringIO()
         _dump_json(table.to_records(), buf)

@@ -207,7 +207,11 @@ def _sort_key(lam: np.ndarray) -> np.ndarray:
 
 
 def _state_scale(system: PeriodicSystem) -> float:
-    """Size of the first-order matrix ``M0^-1 (K, C)`` of a second-order system (1 for first order).
+    """Bound on the first-order matrix ``M(t)^-1 (K, C)`` of a second-order system (1 for first order).
+
+    ``|K| + |C|`` over the floor of ``sigma_min(M(t))`` that the mass check
+    certified when the system was built (sampled here for a system built
+    without it).
 
     The Hill pencil's eigenvalues are of its size's square root, and their
     vectors' velocity parts of its size: a mass of 1e-293 against a unit
@@ -216,11 +220,13 @@ def _state_scale(system: PeriodicSystem) -> float:
     """
     if system.order == 1:
         return 1.0
-    from .system import _evaluate_many
+    s_min = getattr(system, "_mass_floor", None)  # certified when the system was built
+    if s_min is None:  # built without the check (e.g. balanced coordinates): sample M(t) itself
+        from .system import _evaluate_many
 
-    Mc = system.coefficients["M"]
-    ts = np.arange(16) * system.period / 16  # M(t) itself: its mean may be singular when M(t) is not
-    s_min = float(np.linalg.svd(_evaluate_many(Mc, system.omega, ts), compute_uv=False)[:, -1].min())
+        ts = np.arange(16) * system.period / 16
+        s_min = float(np.linalg.svd(_evaluate_many(system.coefficients["M"], system.omega, ts),
+                                    compute_uv=False)[:, -1].min())
     c = {k: float(np.abs(v).sum(axis=0).max()) for k, v in system.coefficients.items() if k != "M"}
     return (c["K"] + c["C"]) / s_min if s_min > 0 else math.inf
 

@@ -311,15 +311,21 @@ class PeriodicSystem:
         small = Mc.nbytes <= _CERTIFIED_MASS_BYTES
         key = (Mc.shape, Mc.tobytes()) if small else None
         if small and key in _CERTIFIED_MASSES:  # the same M(t) certified before
-            return
-        self._check_mass_samples(Mc, H)
-        if small:
+            floor = _CERTIFIED_MASSES[key]
+        else:
+            floor = self._check_mass_samples(Mc, H)
+        # the certified floor of sigma_min(M(t)), kept for analyze's overflow check
+        object.__setattr__(self, "_mass_floor", floor)
+        if small and key not in _CERTIFIED_MASSES:
             if len(_CERTIFIED_MASSES) >= _CERTIFIED_MASSES_MAX:
                 _CERTIFIED_MASSES.pop(next(iter(_CERTIFIED_MASSES)))
-            _CERTIFIED_MASSES[key] = True
+            _CERTIFIED_MASSES[key] = floor
 
-    def _check_mass_samples(self, Mc: np.ndarray, H: int) -> None:
+    def _check_mass_samples(self, Mc: np.ndarray, H: int) -> float:
         """The check itself: the one-SVD mean bound, a Cholesky-certified floor, else the bisected samples.
+
+        Returns the lower bound on ``sigma_min(M(t))`` over the period that
+        certified the mass.
 
         All three run on ``M / max |M_h|``: condition numbers do not change,
         and norms and squares of tiny masses no longer underflow (a mass of
@@ -332,8 +338,10 @@ class PeriodicSystem:
         Mc = Mc / scale
         with np.errstate(all="ignore"):
             sv = np.linalg.svd(Mc, compute_uv=False)  # every harmonic at once, shared by the three tests
-        if H and (self._mass_certified_by_mean(Mc, sv) or self._mass_certified_by_floor(Mc, sv)):
-            return
+        if H:
+            floor = self._mass_certified_by_mean(Mc, sv) or self._mass_certified_by_floor(Mc, sv)
+            if floor:
+                return scale * floor
         L = self.omega * float(sum(abs(k - H) * sv[k, 0] for k in range(Mc.shape[0])))
         samples = max(16, MASS_SAMPLES_PER_HARMONIC * (H + 1)) if H else 1
         T = self.period
@@ -349,7 +357,7 @@ class PeriodicSystem:
             limit = upper / MAX_MASS_CONDITION
             weak = np.flatnonzero(lower <= limit)
             if weak.size == 0:
-                return
+                return scale * float(lower.min())
             if h[weak].min() <= T / MASS_MAX_SAMPLES:
                 raise ValueError(
                     f"M(t) may be singular between its samples: over the period its smallest singular "
@@ -377,7 +385,7 @@ class PeriodicSystem:
             )
         return smax, smin
 
-    def _mass_certified_by_floor(self, Mc: np.ndarray, sv: np.ndarray | None = None) -> bool:
+    def _mass_certified_by_floor(self, Mc: np.ndarray, sv: np.ndarray | None = None) -> float:
         """Sufficient test: ``sigma_min(M(t)) >= s / 2`` for all ``t`` from Cholesky factors at samples.
 
         With ``s`` a fraction (:data:`FLOOR_FRACTIONS`, largest first) of the
@@ -389,6 +397,7 @@ class PeriodicSystem:
         between the samples, and ``sigma_max(M(t)) <= max |M(t_i)|_F + s /
         2``.  A factorisation per sample instead of a singular value
         decomposition; any failure leaves the decision to the sampled SVDs.
+        Returns the certified floor ``s / 2`` (0.0, false, if not certified).
         """
         H = (Mc.shape[0] - 1) // 2
         if sv is None:
@@ -411,11 +420,11 @@ class PeriodicSystem:
                 continue
             upper = float(np.max(np.linalg.norm(M, axis=(1, 2)))) + 0.5 * s
             # kept well above rounding: s^2 against eps |M|^2 in forming M^H M
-            return upper / (0.5 * s) <= min(MAX_MASS_CONDITION, FLOOR_MAX_CONDITION)
-        return False
+            return 0.5 * s if upper / (0.5 * s) <= min(MAX_MASS_CONDITION, FLOOR_MAX_CONDITION) else 0.0
+        return 0.0
 
     @staticmethod
-    def _mass_certified_by_mean(Mc: np.ndarray, sv: np.ndarray | None = None) -> bool:
+    def _mass_certified_by_mean(Mc: np.ndarray, sv: np.ndarray | None = None) -> float:
         """One-SVD sufficient test: ``M(t) = M_0 + E(t)`` with ``|E(t)|_2 <= e``.
 
         ``e = sum_{h != 0} |M_h|_F`` bounds the modulation at every ``t``
@@ -425,6 +434,8 @@ class PeriodicSystem:
         the condition is certified for the whole period; otherwise the
         sampled check decides.  Masses modulated by a small fraction of
         their mean (misalignment, small asymmetry) pass with one SVD.
+        Returns the certified floor ``sigma_min(M_0) - e`` (0.0, false, if
+        not certified).
         """
         H = (Mc.shape[0] - 1) // 2
         scale = float(np.max(np.abs(Mc)))
@@ -436,7 +447,7 @@ class PeriodicSystem:
             with np.errstate(all="ignore"):
                 sv = np.linalg.svd(Mc, compute_uv=False)
         lower, upper = float(sv[H, -1]) - e, float(sv[H, 0]) + e
-        return bool(np.isfinite(upper) and lower > 0 and upper / lower <= MAX_MASS_CONDITION)
+        return lower if (np.isfinite(upper) and lower > 0 and upper / lower <= MAX_MASS_CONDITION) else 0.0
 
     # ------------------------------------------------------------- properties
     @property

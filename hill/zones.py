@@ -16,7 +16,7 @@ unstable cells), for ``hill chart``.  No plotting here (see
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -174,15 +174,9 @@ def panel_zones(zone_lists) -> tuple[Zone, ...]:
                 continue
             lo, hi = min(cur.x_lo, z.x_lo), max(cur.x_hi, z.x_hi)
             keep = z if z.tip[1] < cur.tip[1] else cur
-            best[key] = _replace(keep, x_lo=lo, x_hi=hi)
+            best[key] = replace(keep, x_lo=lo, x_hi=hi)
     out = sorted(best.values(), key=lambda z: (z.tip[0], z.tip[1]))
-    return tuple(_replace(z, id=str(j + 1)) for j, z in enumerate(out))
-
-
-def _replace(zone: Zone, **changes) -> Zone:
-    from dataclasses import replace
-
-    return replace(zone, **changes)
+    return tuple(replace(z, id=str(j + 1)) for j, z in enumerate(out))
 
 
 def grid_zones(chart, table=None, model=None) -> list[dict]:
