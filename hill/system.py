@@ -61,21 +61,72 @@ _CERTIFIED_MASSES_MAX = 512
 _CERTIFIED_MASS_BYTES = 1 << 16
 
 
+#: Masses certified by the full check, newest last, at most this many, as
+#: ``(coefficients, floor, upper)`` with ``upper = sum_h |M_h|_F >= sigma_max(M(t))``.
+_MASS_ANCHORS: list = []
+_MASS_ANCHORS_MAX = 8
+
+#: A mass is certified from an anchor only when its distance ``e`` (below) is
+#: at most this fraction of the anchor's floor, so that derived floors stay
+#: within a factor 4/3 of a fully checked one (the floor feeds analyze's
+#: overflow check); farther masses get the full check and become anchors.
+ANCHOR_FRACTION = 0.25
+
+
+def _frobenius_sum(D: np.ndarray) -> float:
+    """``sum_h |D_h|_F``, computed on ``D / max |D|`` so that tiny entries do not underflow."""
+    scale = float(np.max(np.abs(D))) if D.size else 0.0
+    if not (scale > 0 and math.isfinite(scale)):
+        return scale  # 0.0 (identical), or inf / nan (no certificate)
+    Ds = D / scale
+    return scale * float(np.sqrt((Ds.real**2 + Ds.imag**2).sum(axis=(1, 2))).sum())
+
+
+def _floor_from_anchors(Mc: np.ndarray) -> float:
+    """A certified floor of ``sigma_min(M(t))`` from a nearby anchor, or 0.0.
+
+    With ``e = sum_h |M_h - A_h|_F >= max_t |M(t) - A(t)|_2`` (the phases
+    have modulus one), Weyl's inequality gives ``sigma_min(M(t)) >=
+    floor_A - e`` and ``sigma_max(M(t)) <= upper_A + e`` for every ``t``.
+    The mass is certified when ``e <= ANCHOR_FRACTION floor_A`` and the ratio
+    of the two bounds is within ``MAX_MASS_CONDITION``.
+    """
+    for A, floor, upper in reversed(_MASS_ANCHORS):
+        if A.shape != Mc.shape:
+            continue
+        e = _frobenius_sum(Mc - A)
+        if not (e <= ANCHOR_FRACTION * floor):
+            continue
+        lower = floor - e
+        if lower > 0 and (upper + e) / lower <= MAX_MASS_CONDITION:
+            return lower
+    return 0.0
+
+
+def _add_anchor(Mc: np.ndarray, floor: float) -> None:
+    if not floor > 0:
+        return
+    if len(_MASS_ANCHORS) >= _MASS_ANCHORS_MAX:
+        _MASS_ANCHORS.pop(0)
+    _MASS_ANCHORS.append((Mc, float(floor), _frobenius_sum(Mc)))
+
+
 def _as_matrix(value, name: str, key) -> np.ndarray:
+    """``value`` as a finite square float or complex matrix (not copied when it already is one)."""
     try:
         arr = np.asarray(value)
     except Exception as exc:  # pragma: no cover - exotic inputs
         raise ValueError(f"{name}[{key!r}] is not an array: {exc}") from None
-    if arr.dtype == object or not (
-        np.issubdtype(arr.dtype, np.number) or arr.dtype == bool
-    ):
+    kind = arr.dtype.kind
+    if kind not in "biufc":
         raise ValueError(f"{name}[{key!r}] must be a numeric matrix, got dtype {arr.dtype}")
-    arr = arr.astype(complex if np.iscomplexobj(arr) else float)
+    if arr.dtype != complex and arr.dtype != float:
+        arr = arr.astype(complex if kind == "c" else float)
     if arr.ndim == 0:
         arr = arr.reshape(1, 1)
     if arr.ndim != 2 or arr.shape[0] != arr.shape[1]:
         raise ValueError(f"{name}[{key!r}] must be a square matrix, got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         raise ValueError(f"{name}[{key!r}] has non-finite entries (NaN or inf)")
     return arr
 
@@ -119,12 +170,16 @@ def _fourier_to_exponential(spec, name: str) -> tuple[np.ndarray, int]:
     n = sizes.pop()
     H = max(terms)
     out = np.zeros((2 * H + 1, n, n), dtype=complex)
-    for k, (xc, xs) in terms.items():
+    for k, (xc, xs) in terms.items():  # each harmonic once (dict keys)
         if k == 0:
-            out[H] += xc
+            out[H] = xc
+        elif xc.dtype == float and xs.dtype == float:  # real parts written in place: no complex temporaries
+            out[H + k].real = out[H - k].real = 0.5 * xc
+            half_s = 0.5 * xs
+            out[H + k].imag, out[H - k].imag = -half_s, half_s
         else:
-            out[H + k] += 0.5 * (xc - 1j * xs)
-            out[H - k] += 0.5 * (xc + 1j * xs)
+            out[H + k] = 0.5 * (xc - 1j * xs)
+            out[H - k] = 0.5 * (xc + 1j * xs)
     return out, n
 
 
@@ -156,6 +211,24 @@ def _evaluate_many(coef: np.ndarray, omega: float, ts: np.ndarray) -> np.ndarray
     H = (coef.shape[0] - 1) // 2
     phase = np.exp(1j * omega * np.outer(ts, np.arange(-H, H + 1)))
     return np.tensordot(phase, coef, axes=(1, 0))
+
+
+def _is_exactly_real(coef: np.ndarray) -> bool:
+    """True if ``X_{-h}`` is exactly ``conj(X_h)`` (so ``X(t)`` is real, with no rounding to bound)."""
+    return bool(np.array_equal(coef, np.conj(coef[::-1])))
+
+
+def _evaluate_many_real(coef: np.ndarray, omega: float, ts: np.ndarray) -> np.ndarray:
+    """``X(t)`` at ``ts`` for coefficients with :func:`_is_exactly_real`, in real arithmetic.
+
+    ``X(t) = X_0 + sum_{h > 0} 2 (Re X_h cos h omega t - Im X_h sin h omega t)``.
+    """
+    H = (coef.shape[0] - 1) // 2
+    h = np.arange(1, H + 1)
+    angle = omega * np.outer(ts, h)
+    basis = np.concatenate([np.ones((len(ts), 1)), 2.0 * np.cos(angle), -2.0 * np.sin(angle)], axis=1)
+    terms = np.concatenate([coef[H:H + 1].real, coef[H + 1:].real, coef[H + 1:].imag])
+    return np.tensordot(basis, terms, axes=(1, 0))
 
 
 def companion_matrix(M, C, K) -> np.ndarray:
@@ -305,6 +378,10 @@ class PeriodicSystem:
         has condition 1.)  The bounds do not depend on ``omega`` (``L dt``
         does not), so small masses certified once are remembered by their
         coefficients: a chart over speed builds the same ``M(t)`` again.
+        A small mass near one that the full check certified recently is
+        certified from it by Weyl's inequality (:func:`_floor_from_anchors`):
+        a tracer's corrector and finite differences build masses 1e-7 to
+        1e-3 apart.
         """
         Mc = self.coefficients["M"]
         H = (Mc.shape[0] - 1) // 2
@@ -313,7 +390,11 @@ class PeriodicSystem:
         if small and key in _CERTIFIED_MASSES:  # the same M(t) certified before
             floor = _CERTIFIED_MASSES[key]
         else:
-            floor = self._check_mass_samples(Mc, H)
+            floor = _floor_from_anchors(Mc) if small else 0.0
+            if not floor:
+                floor = self._check_mass_samples(Mc, H)
+                if small:
+                    _add_anchor(Mc, floor)
         # the certified floor of sigma_min(M(t)), kept for analyze's overflow check
         object.__setattr__(self, "_mass_floor", floor)
         if small and key not in _CERTIFIED_MASSES:
@@ -403,6 +484,8 @@ class PeriodicSystem:
         if sv is None:
             sv = np.linalg.svd(Mc, compute_uv=False)  # every harmonic's singular values, (2H+1, n)
         L = self.omega * float(sum(abs(k - H) * sv[k, 0] for k in range(Mc.shape[0])))
+        real = _is_exactly_real(Mc)
+        diag = np.arange(Mc.shape[1])
         for fraction in FLOOR_FRACTIONS:
             s = fraction * float(sv[H, -1])
             if not (s > 0 and math.isfinite(L)):
@@ -412,13 +495,17 @@ class PeriodicSystem:
             if samples > MASS_MAX_SAMPLES:
                 return False
             ts = np.arange(samples) * self.period / samples
-            M = _evaluate_many(Mc, self.omega, ts)
-            G = np.conj(np.swapaxes(M, 1, 2)) @ M - (s * s) * np.eye(M.shape[1])
+            # a real M(t) (every real system's) in real arithmetic: a quarter of the flops
+            M = _evaluate_many_real(Mc, self.omega, ts) if real else _evaluate_many(Mc, self.omega, ts)
+            G = np.conj(np.swapaxes(M, 1, 2)) @ M
+            # |M(t_i)|_F^2 = trace(M^H M), before the floor is taken off the diagonal
+            frobenius = float(np.sqrt(np.max(np.trace(G, axis1=1, axis2=2).real)))
+            G[:, diag, diag] -= s * s
             try:
                 np.linalg.cholesky(G)
             except np.linalg.LinAlgError:
                 continue
-            upper = float(np.max(np.linalg.norm(M, axis=(1, 2)))) + 0.5 * s
+            upper = frobenius + 0.5 * s
             # kept well above rounding: s^2 against eps |M|^2 in forming M^H M
             return 0.5 * s if upper / (0.5 * s) <= min(MAX_MASS_CONDITION, FLOOR_MAX_CONDITION) else 0.0
         return 0.0
@@ -427,26 +514,28 @@ class PeriodicSystem:
     def _mass_certified_by_mean(Mc: np.ndarray, sv: np.ndarray | None = None) -> float:
         """One-SVD sufficient test: ``M(t) = M_0 + E(t)`` with ``|E(t)|_2 <= e``.
 
-        ``e = sum_{h != 0} |M_h|_F`` bounds the modulation at every ``t``
-        (the Frobenius norm bounds the 2-norm), so the singular values of
-        ``M(t)`` stay within ``e`` of those of the mean ``M_0`` (Weyl).  If
-        ``(sigma_max(M_0) + e) / (sigma_min(M_0) - e)`` is below the limit,
-        the condition is certified for the whole period; otherwise the
-        sampled check decides.  Masses modulated by a small fraction of
-        their mean (misalignment, small asymmetry) pass with one SVD.
-        Returns the certified floor ``sigma_min(M_0) - e`` (0.0, false, if
-        not certified).
+        ``e = sum_{h != 0} |M_h|_2`` bounds the modulation at every ``t``
+        (``|e^{i h omega t}| = 1``), so the singular values of ``M(t)`` stay
+        within ``e`` of those of the mean ``M_0`` (Weyl).  The 2-norms are
+        the largest singular values of the harmonics, which the check has
+        already computed.  If ``(sigma_max(M_0) + e) / (sigma_min(M_0) -
+        e)`` is below the limit, the condition is certified for the whole
+        period; otherwise the sampled check decides.  Masses modulated by a
+        small fraction of their mean (misalignment, small asymmetry) pass
+        with one SVD.  Returns the certified floor ``sigma_min(M_0) - e``
+        (0.0, false, if not certified).
         """
         H = (Mc.shape[0] - 1) // 2
         scale = float(np.max(np.abs(Mc)))
         if not (scale > 0 and math.isfinite(scale)):
             return False
-        # norms of the scaled blocks: the squares of tiny entries would underflow
-        e = scale * float(sum(np.linalg.norm(Mc[k] / scale) for k in range(Mc.shape[0]) if k != H))
         if sv is None:
             with np.errstate(all="ignore"):
-                sv = np.linalg.svd(Mc, compute_uv=False)
-        lower, upper = float(sv[H, -1]) - e, float(sv[H, 0]) + e
+                sv = np.linalg.svd(Mc / scale, compute_uv=False)
+        else:
+            scale = 1.0  # sv given: of the coefficients as passed
+        e = scale * float(sum(sv[k, 0] for k in range(Mc.shape[0]) if k != H))
+        lower, upper = scale * float(sv[H, -1]) - e, scale * float(sv[H, 0]) + e
         return lower if (np.isfinite(upper) and lower > 0 and upper / lower <= MAX_MASS_CONDITION) else 0.0
 
     # ------------------------------------------------------------- properties

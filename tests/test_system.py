@@ -88,8 +88,10 @@ def test_mass_mean_bound_is_sufficient_and_falls_back_to_sampling():
 
     Where it accepts, the condition number on a fine sampling of the period
     must be within the limit; where the modulation is too large for it
-    (diag(1 + 0.9 cos, 1 - 0.9 cos): e = 1.27 > sigma_min(M_0) = 1), the
-    sampled check must still accept the mass (its true condition is 19).
+    (``I + diag(0.95, -0.95) cos t + [[0, 1], [-1, 0]] sin t``: the 2-norms
+    of its harmonics add to e = 1.38 > sigma_min(M_0) = 1, and
+    sigma_min(M(t)) dips to 0.05, below both Cholesky floors), the sampled
+    check must still accept the mass (its true condition is 39, at t = 0).
     """
     from hill.system import MAX_MASS_CONDITION, PeriodicSystem, _evaluate_many
 
@@ -110,16 +112,19 @@ def test_mass_mean_bound_is_sufficient_and_falls_back_to_sampling():
             assert np.all(sv[:, 0] / sv[:, -1] <= MAX_MASS_CONDITION)
             assert sv[:, -1].min() > 0
     assert accepted >= 5  # the draw has small modulations too: the fast path is exercised
-    wide = {0: np.eye(2), 1: (np.diag([0.9, -0.9]), np.zeros((2, 2)))}
+    wide = {0: np.eye(2), 1: (np.diag([0.95, -0.95]), np.array([[0.0, 1.0], [-1.0, 0.0]]))}
     s = hill.PeriodicSystem.from_fourier(1.0, M=wide, K=np.eye(2))
     assert not PeriodicSystem._mass_certified_by_mean(s.coefficients["M"])
     # the floors need sigma_min(M(t)) > sigma_min(M_0) / 2 = 0.5 or, failing that, > / 8 = 0.125
-    # at every sample: not here (0.1 at t = 0) ...
+    # at every sample: not here (0.05 at t = 0) ...
     assert not s._mass_certified_by_floor(s.coefficients["M"])
-    # ... but here (1 - 0.45 = 0.55), where the Frobenius sum of the mean test is 1.35 > 1
+    assert s._mass_floor > 0  # ... and the sampled check certified it
+    # I + 0.45 diag(+-1) cos t: the 2-norms of the harmonics add to e = 0.45, so the
+    # mean test certifies sigma_min(M(t)) >= 0.55, which is exact (at t = 0, pi);
+    # the Frobenius norms (0.675 each, 1.35 > 1) could not have; the floor test agrees
     nine = {0: np.eye(9), 1: (0.45 * np.diag((-1.0) ** np.arange(9)), np.zeros((9, 9)))}
     s9 = hill.PeriodicSystem.from_fourier(1.0, M=nine, K=np.eye(9))
-    assert not PeriodicSystem._mass_certified_by_mean(s9.coefficients["M"])
+    assert PeriodicSystem._mass_certified_by_mean(s9.coefficients["M"]) == pytest.approx(0.55, rel=1e-12)
     assert s9._mass_certified_by_floor(s9.coefficients["M"])
     # the driveline at 9.9 deg and half the maximum torque dips to a quarter of its mean's
     # sigma_min: the eighth floor certifies it, and what it proves (sigma_min(M(t)) >= s / 2)
@@ -203,3 +208,59 @@ def test_mass_with_zero_mean_is_analysed_or_flagged_never_a_traceback():
         r = hill.analyze(s, tol=1e-6)
     assert "structured" not in r.info["eigensolvers"][-1]
     assert r.converged == (r.error_estimate <= 1e-6)
+
+
+def test_real_mass_sampling_matches_complex_and_complex_masses_keep_the_complex_path():
+    """The mass check's real evaluation of ``M(t)`` equals the complex sum; complex masses are not taken for real."""
+    from hill.system import _evaluate_many, _evaluate_many_real, _is_exactly_real
+
+    rng = np.random.default_rng(11)
+    spec = {0: rng.standard_normal((3, 3)) + 8 * np.eye(3),
+            1: (rng.standard_normal((3, 3)), rng.standard_normal((3, 3))),
+            3: (rng.standard_normal((3, 3)), rng.standard_normal((3, 3)))}
+    s = hill.PeriodicSystem.from_fourier(1.7, M=spec, K=np.eye(3))
+    Mc = s.coefficients["M"]
+    assert _is_exactly_real(Mc)
+    ts = rng.uniform(0, s.period, 9)
+    # the two sums differ only by rounding: a few eps times the sum of |M_h|
+    bound = 16 * np.finfo(float).eps * np.abs(Mc).sum(axis=0).max()
+    assert np.abs(_evaluate_many_real(Mc, s.omega, ts) - _evaluate_many(Mc, s.omega, ts)).max() <= bound
+    # and both equal the user's cosine/sine series
+    t = ts[0]
+    direct = spec[0] + spec[1][0] * np.cos(1.7 * t) + spec[1][1] * np.sin(1.7 * t) \
+        + spec[3][0] * np.cos(5.1 * t) + spec[3][1] * np.sin(5.1 * t)
+    assert np.abs(_evaluate_many_real(Mc, s.omega, ts[:1])[0] - direct).max() <= bound
+    c = hill.PeriodicSystem.from_fourier(1.0, M={0: np.eye(2), 1: (0.1j * np.eye(2), np.zeros((2, 2)))},
+                                         K=np.eye(2))
+    assert not _is_exactly_real(c.coefficients["M"])
+
+
+def test_masses_near_a_checked_one_are_certified_from_it_and_singular_ones_still_refused():
+    """Weyl's inequality from an anchor: the derived floor is a true lower bound; a singular mass never passes."""
+    from hill import system as sysmod
+
+    sysmod._MASS_ANCHORS.clear()
+    sysmod._CERTIFIED_MASSES.clear()
+    rng = np.random.default_rng(7)
+    M0 = rng.standard_normal((5, 5)) + 5 * np.eye(5)
+    Mc, Ms = 0.4 * rng.standard_normal((5, 5)), 0.4 * rng.standard_normal((5, 5))
+    base = hill.PeriodicSystem.from_fourier(1.3, M={0: M0, 1: (Mc, Ms)}, K=np.eye(5))
+    assert len(sysmod._MASS_ANCHORS) == 1  # the full check ran and left an anchor
+    ts = np.linspace(0.0, base.period, 2001)
+    for size in (1e-9, 1e-5, 1e-3):
+        D = size * rng.standard_normal((3, 5, 5))
+        near = hill.PeriodicSystem.from_fourier(1.3, M={0: M0 + D[0], 1: (Mc + D[1], Ms + D[2])}, K=np.eye(5))
+        Mnear = near.coefficients["M"]
+        derived = sysmod._floor_from_anchors(Mnear)
+        assert 0 < derived <= base._mass_floor  # certified from the anchor, never above its floor
+        assert near._mass_floor == derived
+        sv = np.linalg.svd(sysmod._evaluate_many(Mnear, 1.3, ts), compute_uv=False)
+        assert sv[:, -1].min() >= derived  # a true lower bound
+    assert len(sysmod._MASS_ANCHORS) == 1  # derived certificates do not become anchors
+    # I + 0.7 diag(1, -1) cos t is certified (sigma_min 0.3); I + diag(1, -1) cos t, singular
+    # at t = 0, is 0.42 away in the anchor's metric, above a quarter of its floor: the full check refuses it
+    hill.PeriodicSystem.from_fourier(1.0, M={0: np.eye(2), 1: (0.7 * np.diag([1.0, -1.0]), np.zeros((2, 2)))},
+                                     K=np.eye(2))
+    with pytest.raises(ValueError, match="singular"):
+        hill.PeriodicSystem.from_fourier(1.0, M={0: np.eye(2), 1: (np.diag([1.0, -1.0]), np.zeros((2, 2)))},
+                                         K=np.eye(2))
