@@ -16,6 +16,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
@@ -248,3 +250,65 @@ def test_assemble_uses_the_common_divisor_of_the_harmonics():
 def test_bad_input_raises_value_error(call, match):
     with pytest.raises(ValueError, match=match):
         call()
+
+
+@dataclasses.dataclass(frozen=True)
+class _AsymmetricRotorFactory:
+    """A 20-coordinate beam rotor over (speed, asymmetry of every element): a plain chart factory."""
+
+    axes = ("speed", "asymmetry")
+
+    def rotor(self, asymmetry):
+        return Rotor.uniform(4, length=1.0, EI=1.0, mass_per_length=1.0, asymmetry=asymmetry,
+                             disks=[Disk(2, mass=1.0, Id=0.02, Ip=0.04)],
+                             bearings=[Bearing(0, k=200.0, c=0.5), Bearing(4, k=200.0, c=0.5)])
+
+    def __call__(self, speed, asymmetry):
+        return self.rotor(asymmetry).system(speed)
+
+
+def test_tracing_a_beam_rotor_chart_follows_the_exact_rotating_frame_boundary():
+    """``hill.trace_boundaries`` on a finite-element rotor, unchanged, against the rotating-frame reference.
+
+    The damped rotor is unstable between its two first critical speeds once
+    the asymmetry overcomes the bearings' damping; the zone's two edges are
+    where a real rotating-frame exponent ``mu`` crosses zero (fixed-frame
+    multiplier -1).  Every certified vertex must have the exact growth rate
+    change sign 1e-6 (of the axis ranges) either side along the curve's
+    normal: the exact growth moves by |grad| * 1e-6 there, at least 1.7e-4 on
+    this chart, far above the rounding of the refined rotating-frame
+    eigenvalues (~1e-13).  And the
+    traced regions must classify a grid of exact verdicts.
+    """
+    from hill.sweep import SerialExecutor
+
+    fac = _AsymmetricRotorFactory()
+    x_range, y_range = (3.0, 8.0), (0.02, 0.3)
+    bl = hill.trace_boundaries(fac, x_range, y_range, settings=hill.TraceSettings(scan=(9, 5)),
+                               executor=SerialExecutor())
+    assert fac(5.0, 0.1).n == 20
+    assert [b.crossing for b in bl] == ["-1", "-1"]
+    assert all(b.ends == ("edge", "edge") for b in bl)
+
+    def exact_growth(p):
+        return float(fac.rotor(p[1]).rotating_frame_exponents(p[0]).real.max())
+
+    span = np.array([x_range[1] - x_range[0], y_range[1] - y_range[0]])
+    checked = 0
+    for b in bl:
+        u = b.points / span
+        for i in range(1, len(u) - 1):
+            if not b.certified[i]:
+                continue
+            chord = u[i + 1] - u[i - 1]
+            normal = np.array([-chord[1], chord[0]]) / np.linalg.norm(chord)
+            lo, hi = (exact_growth(b.points[i] + s * 1e-6 * normal * span) for s in (-1, 1))
+            assert lo * hi < 0, (b.points[i], lo, hi)
+            checked += 1
+    assert checked >= 8
+    xs, ys = np.meshgrid(np.linspace(3.05, 7.95, 50), np.linspace(0.025, 0.295, 12))
+    exact = np.array([[exact_growth((x, y)) > 0 for x, y in zip(rx, ry)] for rx, ry in zip(xs, ys)])
+    assert exact.any() and not exact.all()
+    # cells whose verdict differs: only where a cell centre lies within the
+    # traced polylines' chord error of the boundary, none on this grid
+    assert np.array_equal(bl.unstable(xs, ys), exact)
