@@ -12,13 +12,16 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import control
 import numpy as np
 from scipy.optimize import brentq
 
 from ..system import companion_matrix
 from .driveline import BENDING_1, BENDING_2, N_DOF, TORSION, VW_PAIRS, Driveline, _check_f0
+
+if TYPE_CHECKING:  # python-control takes 0.7 s to import: only the functions that use it do
+    import control
 
 __all__ = [
     "ModeFamily",
@@ -129,6 +132,8 @@ def nominal_ss(driveline: Driveline, f0: float) -> control.StateSpace:
     B = np.vstack([np.zeros((n, n)), np.linalg.inv(M)])
     Cout = np.hstack([np.eye(n), np.zeros((n, n))])
     D = np.zeros((n, n))
+    import control
+
     return control.ss(A, B, Cout, D)
 
 
@@ -240,6 +245,8 @@ def nominal_modes(driveline: Driveline, f0: float) -> NominalModes:
         If ``f0`` is not a positive finite number.
     """
     f0 = _check_f0(f0)
+    import control
+
     wn_all, zeta_all, poles_all = control.damp(nominal_ss(driveline, f0), doprint=False)
     lam, fam, whirl = _eig_labelled(driveline, f0)
     # Attach control.damp's wn and zeta to our poles (same eigenvalues).
