@@ -198,7 +198,13 @@ def _balancing(system: PeriodicSystem):
 def _scaled(system: PeriodicSystem, d) -> PeriodicSystem:
     """The system in the coordinates ``q~ = q / d``: ``X~ = diag(d) X diag(d)``."""
     coef = {k: v * d[None, :, None] * d[None, None, :] for k, v in system.coefficients.items()}
-    return PeriodicSystem(system.omega, system.order, {k: _readonly(v) for k, v in coef.items()})
+    scaled = PeriodicSystem(system.omega, system.order, {k: _readonly(v) for k, v in coef.items()})
+    floor = getattr(system, "_mass_floor", None)
+    if floor is not None:
+        # sigma_min(D M(t) D) >= min(d)^2 sigma_min(M(t)): the certified floor carries over
+        # (sampling the scaled M(t) instead took 70 ms at 200 coordinates)
+        object.__setattr__(scaled, "_mass_floor", float(floor) * float(np.min(d)) ** 2)
+    return scaled
 
 
 def _sort_key(lam: np.ndarray) -> np.ndarray:
@@ -224,7 +230,8 @@ def _state_scale(system: PeriodicSystem) -> float:
     if s_min is None:  # built without the check (e.g. balanced coordinates): sample M(t) itself
         from .system import _evaluate_many
 
-        ts = np.arange(16) * system.period / 16
+        samples = 16 if system.coefficients["M"].shape[0] > 1 else 1  # a constant M: one sample is exact
+        ts = np.arange(samples) * system.period / samples
         s_min = float(np.linalg.svd(_evaluate_many(system.coefficients["M"], system.omega, ts),
                                     compute_uv=False)[:, -1].min())
     c = {k: float(np.abs(v).sum(axis=0).max()) for k, v in system.coefficients.items() if k != "M"}

@@ -264,3 +264,22 @@ def test_masses_near_a_checked_one_are_certified_from_it_and_singular_ones_still
     with pytest.raises(ValueError, match="singular"):
         hill.PeriodicSystem.from_fourier(1.0, M={0: np.eye(2), 1: (np.diag([1.0, -1.0]), np.zeros((2, 2)))},
                                          K=np.eye(2))
+
+
+def test_balanced_coordinates_keep_a_certified_mass_floor():
+    """``hill.solver._scaled`` carries the mass floor over as ``min(d)^2`` times it: a true lower bound there."""
+    from hill.solver import _balancing, _scaled
+    from hill.system import _evaluate_many
+
+    rng = np.random.default_rng(3)
+    n = 14
+    M0 = np.diag(10.0 ** rng.uniform(-3, 2, n)) + 0.01 * rng.standard_normal((n, n))
+    Mc = 0.05 * np.diag(np.diag(M0)) * rng.uniform(-1, 1, n)
+    K = np.diag(10.0 ** rng.uniform(0, 4, n))
+    s = hill.PeriodicSystem.from_fourier(1.0, M={0: M0, 1: (Mc, np.zeros((n, n)))}, K=K)
+    d = _balancing(s)
+    assert d is not None and d.min() < d.max()  # coordinates of very different scales
+    b = _scaled(s, d)
+    sv = np.linalg.svd(_evaluate_many(b.coefficients["M"], 1.0, np.linspace(0, b.period, 1001)), compute_uv=False)
+    assert 0 < b._mass_floor <= sv[:, -1].min()
+    assert b._mass_floor == pytest.approx(s._mass_floor * d.min() ** 2, rel=1e-15)
