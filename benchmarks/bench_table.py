@@ -3,9 +3,13 @@
 Measured in one run, for ``hill table --f0 0.05:4 --offset-deg 5 --c-d 0.004``
 (the driveline at 5 deg of offset misalignment):
 
-* wall time and Floquet evaluations of the default verification, against
-  the fixed ``ceil(w_max / omega) + margin`` truncation of the previous
-  default (``harmonics=None``) as the baseline (target: under 10 s);
+* wall time and Floquet evaluations of the default verification (adaptive
+  truncation, each sample warm-started from its nearest analysed
+  neighbour), against the same with cold samples
+  (``WARM_START_RANGE = 0``, the default before) and against the fixed
+  ``ceil(w_max / omega) + margin`` truncation (``harmonics=None``), both
+  baselines measured in the same run (target: under 10 s); the zone edges
+  of the warm and cold runs must agree to the root-finder's tolerance;
 * every unstable zone's edges against the time-domain monodromy
   (``floquet_ref``, DOP853 at rtol 1e-10): the reference's verdicts 1e-6
   either side of each closed edge must differ (target: zone edges accurate
@@ -17,11 +21,15 @@ depend on the machine and its load; read the ratio.
 
 from __future__ import annotations
 
+import importlib
 import time
 
 import floquet_ref
 import hill
 from hill.resonance import predict
+
+#: the module (``hill.resonance.verify`` is the function of that name)
+verify_module = importlib.import_module("hill.resonance.verify")
 
 F0_RANGE = (0.05, 4.0)
 EDGE_ACCURACY = 1e-6
@@ -35,14 +43,30 @@ def main() -> int:
     model = hill.Driveline.offset(5.0, c_d=0.004)
     table = predict(model, F0_RANGE, k_max=2)
     runs = {}
-    for name, kw in (("default", {}), ("baseline harmonics=None", {"harmonics": None})):
-        t = time.perf_counter()
-        verified = table.verify(model, **kw)
+    warm_range = verify_module.WARM_START_RANGE
+    for name, kw, warm in (("default", {}, warm_range), ("cold samples", {}, 0.0),
+                           ("baseline harmonics=None", {"harmonics": None}, warm_range)):
+        verify_module.WARM_START_RANGE = warm
+        try:
+            t = time.perf_counter()
+            verified = table.verify(model, **kw)
+        finally:
+            verify_module.WARM_START_RANGE = warm_range
         runs[name] = (time.perf_counter() - t, verified)
         print(f"{name}: {runs[name][0]:.1f} s wall, {verified.info['evaluations']} evaluations")
     wall, verified = runs["default"]
-    print(f"speed-up against the baseline: {runs['baseline harmonics=None'][0] / wall:.1f}x; "
-          f"target under 10 s: {_met(wall < 10)}")
+    print(f"speed-up against cold samples: {runs['cold samples'][0] / wall:.1f}x, against harmonics=None: "
+          f"{runs['baseline harmonics=None'][0] / wall:.1f}x; target under 10 s: {_met(wall < 10)}")
+    cold = runs["cold samples"][1]
+    shift = max((abs(a - b) / b for r, c in zip(verified.rows, cold.rows)
+                 if r.verification is not None and r.verification.unstable
+                 and c.verification is not None and c.verification.unstable
+                 for a, b in ((r.verification.f0_lo, c.verification.f0_lo), (r.verification.f0_hi, c.verification.f0_hi))),
+                default=0.0)
+    same = [(r.formula or r.kind, r.verification is not None and r.verification.unstable) for r in verified.rows] == \
+        [(r.formula or r.kind, r.verification is not None and r.verification.unstable) for r in cold.rows]
+    print(f"warm against cold samples: the same rows: {same}, largest relative change of a zone edge {shift:.1e} "
+          f"(root-finder tolerance {verified.info['xtol']:.0e})")
     edges = bad = 0
     for row in verified.rows:
         v = row.verification

@@ -201,3 +201,27 @@ def test_a_zone_narrower_than_the_window_sampling_is_found():
     for edge, outward in ((v.f0_lo, -1), (v.f0_hi, 1)):
         assert floquet_ref.analyze(model.system(edge + outward * 2e-6)).stable
         assert not floquet_ref.analyze(model.system(edge - outward * 2e-6)).stable
+
+
+def test_warm_started_samples_give_the_records_of_cold_ones(monkeypatch):
+    """Warm starts change the speed of the verification, not its records (edges within brentq's xtol)."""
+    import importlib
+
+    V = importlib.import_module("hill.resonance.verify")  # the module (hill.resonance.verify is the function)
+
+    model = Driveline.offset(5.0, c_d=0.004)
+    table = R.predict(model, (0.45, 0.7), k_max=2)
+    warm = table.verify(model, scan_points=10)
+    monkeypatch.setattr(V, "WARM_START_RANGE", 0.0)
+    cold = table.verify(model, scan_points=10)
+    rows = [(r.formula or r.kind, r.verification.unstable) for r in warm.rows]
+    assert rows == [(r.formula or r.kind, r.verification.unstable) for r in cold.rows]
+    assert any(unstable for _, unstable in rows)  # the (f_phi+f1)/2 zone at 0.5625
+    for a, b in zip(warm.rows, cold.rows):
+        if a.verification.unstable:
+            # both runs root-find the same margin to xtol = 1e-9 relative; the
+            # margins differ by the analyses' errors (< tol = 1e-8 against
+            # slopes of order 1 per unit of f0), so the edges agree to ~1e-8
+            # (measured: 2e-16, the warm and cold analyses agree far below tol)
+            for x, y in ((a.verification.f0_lo, b.verification.f0_lo), (a.verification.f0_hi, b.verification.f0_hi)):
+                assert x == pytest.approx(y, rel=2e-8)

@@ -38,6 +38,7 @@ the energy.
 
 from __future__ import annotations
 
+import bisect
 import math
 import time
 import warnings
@@ -96,6 +97,13 @@ HARMONIC_MARGIN = 4
 #: terms, e.g. the driveline without misalignment or torque).
 CONSTANT_HARMONICS = 2
 
+#: With the adaptive truncation, a sample is warm-started (``analyze``'s
+#: ``guess``) from the cached result nearest to it when that lies within this
+#: fraction of its speed; farther away a cold start is as fast.  A window's
+#: samples lie 0.8% apart, brentq's and the peak search's steps closer.
+#: Only speed depends on it: a warm start is verified like a cold one.
+WARM_START_RANGE = 0.02
+
 #: Default relative half-width of the detuning window around a prediction.
 DEFAULT_WINDOW = 0.05
 
@@ -131,16 +139,23 @@ class _Probe:
         self.harmonics = harmonics
         self.w_max = w_max
         self.cache: dict[float, _Point] = {}
+        self._warm: list[float] = []  # sorted speeds whose results can warm-start a neighbour
         self.evaluations = 0
         self.warnings = 0
 
-    def _analyze(self, system, N):
+    def _analyze(self, system, N, guess=None):
         self.evaluations += 1
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", ConvergenceWarning)
-            res = analyze(system, harmonics=N, tol=self.tol)
+            res = analyze(system, harmonics=N, tol=self.tol, guess=guess)
         bad = any(issubclass(w.category, ConvergenceWarning) for w in caught)
         return res, bad
+
+    def _nearest(self, p: float):
+        """The converged Hill result cached nearest to ``p``, within ``WARM_START_RANGE`` of it, or None."""
+        i = bisect.bisect_left(self._warm, p)
+        near = [q for q in self._warm[max(i - 1, 0):i + 1] if abs(q - p) <= WARM_START_RANGE * abs(p)]
+        return self.cache[min(near, key=lambda q: abs(q - p))].result if near else None
 
     def __call__(self, p: float) -> _Point:
         p = float(p)
@@ -153,7 +168,7 @@ class _Probe:
             # error estimate (the change from one harmonic)
             res, bad = self._analyze(system, CONSTANT_HARMONICS)
         elif self.harmonics == "adaptive":
-            res, bad = self._analyze(system, None)
+            res, bad = self._analyze(system, None, self._nearest(p))
         elif self.harmonics is None:
             N = int(math.ceil(self.w_max / system.omega)) + HARMONIC_MARGIN
             res, bad = self._analyze(system, N)
@@ -164,6 +179,8 @@ class _Probe:
         self.warnings += int(bad)
         pt = _Point(p, res.growth_rate - STABILITY_TOL * system.omega, res, system)
         self.cache[p] = pt
+        if system.bandwidth and res.method == "hill" and res.converged:
+            bisect.insort(self._warm, p)  # a start for its neighbours
         return pt
 
     def margin(self, p: float) -> float:
@@ -307,7 +324,9 @@ def verify(
         Tolerance passed to :func:`hill.analyze` (default 1e-8).
     harmonics : "adaptive", None or int, optional
         Hill truncation: ``"adaptive"`` (default) for analyze's own scheme
-        (truncation raised until the exponents meet ``tol``); None for
+        (truncation raised until the exponents meet ``tol``; each sample
+        warm-started from the nearest one analysed, within
+        ``WARM_START_RANGE`` of its speed); None for
         ``ceil(w_max / omega) + HARMONIC_MARGIN``, every mode's frequency
         within the harmonics, retried once with more on a
         ConvergenceWarning; an int for a fixed one.  On the Fig. 4(d)
