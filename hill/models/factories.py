@@ -295,10 +295,12 @@ def _changed_model(driveline, values: tuple):
         # the paper itself plots tau = tau_max (Figs. 8d, 9d), the edge of
         # the model's validity range; the chart records tau_frac instead
         warnings.simplefilter("ignore", ValidityWarning)
+        if "tau_frac" in values:
+            # tau_max depends on eps, eps_shear and nu only, none of them a factory
+            # parameter: one replace (one validation) instead of two
+            changes["tau"] = values["tau_frac"] * d.tau_max
         if changes:
             d = d.replace(**changes)
-        if "tau_frac" in values:
-            d = d.replace(tau=values["tau_frac"] * d.tau_max)
     return d
 
 
