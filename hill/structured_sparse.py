@@ -25,6 +25,9 @@ unchanged.
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
+
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import splu
@@ -84,6 +87,29 @@ FROZEN_MAX_RATE = 0.1
 #: step with a left vector so poor that an exponent's condition read 4e12
 #: (4 on a cold start), and the truncation grew from call to call.
 FROZEN_MAX_SHIFT = 1e-6
+
+#: Exponents refined per thread pool task at least: each exponent's Newton run
+#: is independent (its own LU factors), and SuperLU releases the GIL, so the
+#: runs go to as many threads as BLAS may use here (one inside a sweep's
+#: worker or a tracer, where the cores are already taken).  Measured at 200
+#: coordinates on 2 cores (the chain rotor of benchmarks/bench_large.py, both
+#: orders in one process, twice): the Newton levels took 3.5-3.7 s serial and
+#: 2.4 s on 2 threads, the whole analysis 4.4-4.7 s and 3.3-3.4 s, with
+#: bitwise the same exponents and error estimate (each run is the same
+#: computation wherever it runs).
+MIN_RUNS_PER_THREAD = 8
+
+
+def _newton_threads(m: int) -> int:
+    """Threads for ``m`` independent Newton runs: BLAS's current thread limit, at most one per 8 runs."""
+    try:
+        from threadpoolctl import threadpool_info
+
+        limit = max((i.get("num_threads") or 1 for i in threadpool_info() if i.get("user_api") == "blas"),
+                    default=1)
+    except Exception:  # pragma: no cover - threadpoolctl is a dependency; never fail on it
+        limit = 1
+    return max(1, min(limit, os.cpu_count() or 1, m // MIN_RUNS_PER_THREAD))
 
 
 class SparseChain:
@@ -201,10 +227,21 @@ class SparseChain:
         remainder = np.zeros(m)
         iterations = 0
         eps = np.finfo(float).eps
-        with np.errstate(all="ignore"):
-            for j in range(m):
-                lam[j], Y[:, j], Z[:, j], done[j], remainder[j], it = self._one(N, lam0[j], Y[:, j], tol, eps)
-                iterations = max(iterations, it)
+        self._pencil(N)  # built once, before the threads read it
+
+        def run(j):
+            with np.errstate(all="ignore"):  # per thread: errstate is not inherited
+                return self._one(N, lam0[j], Y[:, j], tol, eps)
+
+        threads = _newton_threads(m)
+        if threads > 1:
+            with ThreadPoolExecutor(threads) as pool:
+                runs = list(pool.map(run, range(m)))
+        else:
+            runs = [run(j) for j in range(m)]
+        for j, (lam_j, y_j, z_j, done_j, rem_j, it) in enumerate(runs):
+            lam[j], Y[:, j], Z[:, j], done[j], remainder[j] = lam_j, y_j, z_j, done_j, rem_j
+            iterations = max(iterations, it)
         Q, Zq = self._to_public(Y, N), self._to_public(Z, N)
         V, W = _first_order_vectors(self, N, lam, Q, Zq)
         finite = np.all(np.isfinite(V.reshape(-1, m)), axis=0) & np.all(np.isfinite(W.reshape(-1, m)), axis=0)

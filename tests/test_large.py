@@ -10,6 +10,8 @@ LAPACK's eigenvalues of the physical-unit matrix are only good to about
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 
@@ -180,3 +182,30 @@ def test_warm_started_sweep_on_the_sparse_path_stays_one_level(rotor52):
         exact = -np.exp(_exact_exponents(rot, speed) * np.pi / speed)
         assert _nearest(r.multipliers, exact).max() < 1e-8
         prev = r
+
+
+def test_sparse_newton_runs_give_the_same_numbers_on_threads_and_serially(rotor52, monkeypatch):
+    """Each exponent's Newton run is one computation wherever it runs: 2 threads and 1 give identical results."""
+    import hill.structured_sparse as SS
+
+    rot, s, r, _ = rotor52
+    assert "structured-sparse" in r.info["eigensolvers"]
+    results = []
+    for threads in (1, 2):
+        monkeypatch.setattr(SS, "_newton_threads", lambda m, t=threads: t)
+        results.append(hill.analyze(s, tol=1e-9))
+    serial, threaded = results
+    assert np.array_equal(serial.exponents, threaded.exponents)
+    assert serial.error_estimate == threaded.error_estimate and serial.harmonics == threaded.harmonics
+
+
+def test_newton_threads_follow_the_blas_limit():
+    """One thread where BLAS is held to one (a sweep's worker, a tracer), at most one per 8 runs otherwise."""
+    from threadpoolctl import threadpool_limits
+
+    import hill.structured_sparse as SS
+
+    with threadpool_limits(limits=1, user_api="blas"):
+        assert SS._newton_threads(400) == 1
+    assert SS._newton_threads(8) == 1
+    assert 1 <= SS._newton_threads(400) <= (os.cpu_count() or 1)
