@@ -84,8 +84,9 @@ def test_mathieu_unstable_classifier_against_exact_chart(mathieu_trace):
 
 
 def test_mathieu_fine_raster_against_exact_chart(mathieu_trace):
-    # a raster far finer than the scan takes the scanline path of
-    # stable_mask (figures fill from it); the exact Ince-Strutt chart
+    # a raster far finer than the scan (figures fill from stable_mask on
+    # such rasters, cell by cell on the segments that meet each scan cell);
+    # the exact Ince-Strutt chart
     # decides every pixel farther than 1e-3 from a curve (the chord bound
     # of the test above)
     q = np.linspace(Q_RANGE[0], Q_RANGE[1], 400)
@@ -336,6 +337,46 @@ def test_fig4d_classified_like_an_independent_grid(fig4d_trace):
     labels = {b.label.split(",")[0] for b in bl}
     # the paper's Eq. 29 zones of Fig. 4(d), including the narrow ones only the hints find
     assert {"whirl", "(f_phi+f1)/2", "(f_phi+f2)/2", "(f1+f2)/2", "f_phi", "(f_phi+f1)/4"} <= labels
+
+
+def test_classifier_counts_each_cell_against_its_own_segments_only(fig4d_trace):
+    """The classifier, as documented, from every traced segment: the same verdicts as the per-cell one.
+
+    Brute force here: every good corner of a point's scan cell votes with its
+    verdict flipped per crossing with any segment of any traced polyline
+    (ends on the domain edge extended as the classifier does), the nearest
+    scan point breaks ties.  Points are drawn at random and on the scan
+    lines themselves, where cells meet.
+    """
+    from hill.trace.results import _extend_ends, _parity_stable, _segments_intersect
+
+    _, bl = fig4d_trace
+    scan = bl.scan
+    nx, ny = scan.x.size, scan.y.size
+    span = np.array([scan.x[-1] - scan.x[0], scan.y[-1] - scan.y[0]])
+    lines = [_extend_ends((b.points - [scan.x[0], scan.y[0]]) / span) for b in bl]
+    sa = np.concatenate([l[:-1] for l in lines])
+    sb = np.concatenate([l[1:] for l in lines])
+    rng = np.random.default_rng(2)
+    u = np.concatenate([rng.uniform(0, 1, (1500, 2)),
+                        np.column_stack([rng.integers(0, nx, 300) / (nx - 1), rng.uniform(0, 1, 300)])])
+    good = ~np.isnan(scan.growth)
+    expect = np.zeros(len(u), bool)
+    for i, p in enumerate(u):
+        fx, fy = p[0] * (nx - 1), p[1] * (ny - 1)
+        x0, y0 = min(int(fx), nx - 2), min(int(fy), ny - 2)
+        votes, own = 0, {}
+        for cx, cy in ((x0, y0), (x0 + 1, y0), (x0, y0 + 1), (x0 + 1, y0 + 1)):
+            if not good[cy, cx]:
+                continue
+            corner = np.array([cx / (nx - 1), cy / (ny - 1)])
+            flips = int(_segments_intersect(corner[None], p[None], sa, sb).sum()) % 2
+            own[(cx, cy)] = bool(scan.stable[cy, cx]) ^ bool(flips)
+            votes += 1 if own[(cx, cy)] else -1
+        nearest = (int(round(fx)), int(round(fy)))
+        expect[i] = votes > 0 if votes else own[nearest]
+    got = _parity_stable(bl, scan, scan.x[0] + u[:, 0] * span[0], scan.y[0] + u[:, 1] * span[1])
+    assert np.array_equal(got, expect)
 
 
 def test_fig4d_points_bracketed_by_the_time_domain(fig4d_trace):

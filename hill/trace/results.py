@@ -295,85 +295,8 @@ def crossings_parity_mask(boundaries, scan, x, y) -> np.ndarray:
     """
     x = np.asarray(x, float)
     y = np.asarray(y, float)
-    if x.size <= 2 * scan.x.size:
-        X, Y = np.meshgrid(x, y)
-        return _parity_stable(boundaries, scan, X.ravel(), Y.ravel()).reshape(y.size, x.size)
-    return _row_stable(boundaries, scan, x, y)
-
-
-def _row_stable(boundaries, scan, x, y) -> np.ndarray:
-    """:func:`crossings_parity_mask` on a grid much finer than the scan, by scanlines.
-
-    Along each scan column the verdict at the grid's rows is that of the
-    good scan points below and above, each flipped once per traced curve
-    that the piece of column between them crosses; along each grid row the
-    verdict at every grid point is then that of the column anchors left and
-    right of it, flipped likewise (the nearer decides where they differ).
-    The same is done with rows and columns exchanged.  Where the two
-    verdicts differ (a curve with a gap misleads one path), the full
-    classifier decides.  With a complete set of curves this is the full
-    classifier's verdict, in ``O((rows + columns) x segments)`` work instead
-    of ``O(points x segments)``: 0.1 s instead of 16 s for a 900 x 300
-    raster of Fig. 4(d).
-    """
-    x0, x1 = scan.x[0], scan.x[-1]
-    y0, y1 = scan.y[0], scan.y[-1]
-    sx, sy = (x1 - x0) or 1.0, (y1 - y0) or 1.0
-    lines = [_extend_ends(np.column_stack([(b.points[:, 0] - x0) / sx, (b.points[:, 1] - y0) / sy]))
-             for b in boundaries if len(b.points) >= 2]
-    a = np.concatenate([line[:-1] for line in lines]) if lines else np.zeros((0, 2))
-    b = np.concatenate([line[1:] for line in lines]) if lines else np.zeros((0, 2))
-    x, y = np.asarray(x, float), np.asarray(y, float)
-    ux, uy = (x - x0) / sx, (y - y0) / sy
-    sxu, syu = (scan.x - x0) / sx, (scan.y - y0) / sy
-    good = ~np.isnan(scan.growth)
-    by_columns = _scanline_mask(a, b, sxu, syu, good, scan.stable, ux, uy)
-    by_rows = _scanline_mask(a[:, ::-1], b[:, ::-1], syu, sxu, good.T, scan.stable.T, uy, ux).T
-    out = by_columns
-    differ = by_columns != by_rows
-    if differ.any():
-        iy, ix = np.nonzero(differ)
-        out[iy, ix] = _parity_stable(boundaries, scan, x[ix], y[iy])
-    return out
-
-
-def _scanline_mask(a, b, su, sv, good, stable, u, v) -> np.ndarray:
-    """Verdicts on the grid ``u x v`` (shape (v, u)) from a scan along lines ``u == su[i]`` (see :func:`_row_stable`)."""
-    anchor = np.empty((v.size, su.size), bool)
-    anchor_ok = np.zeros(su.size, bool)
-    for i, ui in enumerate(su):
-        ok = good[:, i]
-        if ok.any():
-            anchor[:, i] = _line_vote(a, b, 0, ui, v, sv[ok], stable[ok, i])
-            anchor_ok[i] = True
-    out = np.zeros((v.size, u.size), bool)
-    if not anchor_ok.any():  # no good scan point: nothing to anchor on
-        return out
-    for j, vj in enumerate(v):
-        out[j] = _line_vote(a, b, 1, vj, u, su[anchor_ok], anchor[j, anchor_ok])
-    return out
-
-
-def _line_vote(a, b, axis, at, u, ua, va) -> np.ndarray:
-    """Verdicts at positions ``u`` along the line ``coordinate[axis] == at`` from anchors ``(ua, va)``.
-
-    The line is vertical (``x == at``, positions in ``y``) for ``axis`` 0 and
-    horizontal for 1.  Each position takes the anchors on either side
-    (sorted ``ua``), each flipped once per crossing of the segments
-    ``a``-``b`` with the line between anchor and position; the nearer
-    decides a disagreement.
-    """
-    other = 1 - axis
-    hit = (a[:, axis] > at) != (b[:, axis] > at)
-    aa, bb = a[hit], b[hit]
-    cut = np.sort(aa[:, other] + (at - aa[:, axis]) * (bb[:, other] - aa[:, other]) / (bb[:, axis] - aa[:, axis]))
-    idx = np.searchsorted(ua, u)
-    lo, hi = np.clip(idx - 1, 0, ua.size - 1), np.clip(idx, 0, ua.size - 1)  # one anchor past the ends
-    cu, ca = np.searchsorted(cut, u), np.searchsorted(cut, ua)
-    v_lo = va[lo] ^ ((cu - ca[lo]) % 2 == 1)
-    v_hi = va[hi] ^ ((cu - ca[hi]) % 2 == 1)
-    nearer_lo = np.abs(u - ua[lo]) <= np.abs(ua[hi] - u)
-    return np.where(v_lo == v_hi, v_lo, np.where(nearer_lo, v_lo, v_hi))
+    X, Y = np.meshgrid(x, y)
+    return _parity_stable(boundaries, scan, X.ravel(), Y.ravel()).reshape(y.size, x.size)
 
 
 def _parity_stable(boundaries, scan, x, y) -> np.ndarray:
@@ -411,27 +334,63 @@ def _parity_verdict(scan, lines, targets) -> np.ndarray:
     # every good corner of the target's scan cell votes (its verdict, flipped per
     # curve crossed on the way); the nearest decides a tie.  With a complete set
     # of curves all votes agree; where a curve has a gap (an end lost), a gap
-    # misleads only the anchors whose segments pass through it
+    # misleads only the anchors whose segments pass through it.  A corner's
+    # segment to a point of its cell lies inside the cell, so only the curve
+    # segments that meet the cell can cross it: each cell is counted against
+    # those alone (a 900 x 300 raster of Fig. 4(d) in about a second, where
+    # every segment against every point took 16 s)
     fx = np.clip(targets[:, 0] * (nx - 1), 0, nx - 1) if nx > 1 else np.zeros(len(targets))
     fy = np.clip(targets[:, 1] * (ny - 1), 0, ny - 1) if ny > 1 else np.zeros(len(targets))
     x0 = np.minimum(np.floor(fx).astype(int), max(nx - 2, 0))
     y0 = np.minimum(np.floor(fy).astype(int), max(ny - 2, 0))
-    votes = np.zeros(len(targets))
-    for dx in (0, 1):
-        for dy in (0, 1):
-            cx, cy = np.minimum(x0 + dx, nx - 1), np.minimum(y0 + dy, ny - 1)
-            k = index_of[cy * nx + cx]
-            ok = k >= 0
-            if not ok.any():
-                continue
-            flips = _crossing_count(anchors[k[ok]], targets[ok], lines) % 2 == 1
-            votes[ok] += np.where(verdict[k[ok]] ^ flips, 1.0, -1.0)
-    out = votes > 0
-    tie = votes == 0
-    if tie.any():  # the nearest scan point decides (a segment of its own for these only)
-        flips = _crossing_count(anchors[nearest[tie]], targets[tie], lines) % 2 == 1
-        out[tie] = verdict[nearest[tie]] ^ flips
+    seg_a = np.concatenate([line[:-1] for line in lines if len(line) >= 2] or [np.zeros((0, 2))])
+    seg_b = np.concatenate([line[1:] for line in lines if len(line) >= 2] or [np.zeros((0, 2))])
+    seg_lo, seg_hi = np.minimum(seg_a, seg_b), np.maximum(seg_a, seg_b)
+    hx, hy = 1.0 / max(nx - 1, 1), 1.0 / max(ny - 1, 1)
+    out = np.zeros(len(targets), bool)
+    cells, inverse = np.unique(y0 * nx + x0, return_inverse=True)
+    for c, cell in enumerate(cells):
+        pts = np.flatnonzero(inverse == c)
+        cy, cx = divmod(int(cell), nx)
+        # the cell's box, a rounding margin wide (segments touching it are kept)
+        lo = np.array([cx * hx, cy * hy]) - 1e-12
+        hi = np.array([min(cx + 1, nx - 1) * hx, min(cy + 1, ny - 1) * hy]) + 1e-12
+        near = np.all(seg_hi >= lo, axis=1) & np.all(seg_lo <= hi, axis=1)
+        T = targets[pts]
+        votes = np.zeros(len(pts))
+        vote_of = {}
+        for dx in (0, 1):
+            for dy in (0, 1):
+                kx, ky = min(cx + dx, nx - 1), min(cy + dy, ny - 1)
+                k = index_of[ky * nx + kx]
+                if k < 0 or k in vote_of:
+                    continue
+                flips = _pair_crossings(anchors[k], T, seg_a[near], seg_b[near]) % 2 == 1
+                vote_of[k] = verdict[k] ^ flips
+                votes += np.where(vote_of[k], 1.0, -1.0)
+        res = votes > 0
+        tie = np.flatnonzero(votes == 0)
+        for i in tie:  # the nearest scan point decides (all segments if it is not a corner of the cell)
+            k = nearest[pts[i]]
+            if k in vote_of:
+                res[i] = vote_of[k][i]
+            else:
+                flips = _crossing_count(anchors[k][None], T[i][None], lines)[0] % 2 == 1
+                res[i] = verdict[k] ^ flips
+        out[pts] = res
     return out
+
+
+def _pair_crossings(anchor, targets, sa, sb) -> np.ndarray:
+    """Crossings of each segment ``anchor``-``targets[i]`` with the segments ``sa[j]``-``sb[j]``."""
+    if len(sa) == 0:
+        return np.zeros(len(targets), int)
+    count = np.zeros(len(targets), int)
+    a = np.broadcast_to(anchor, targets.shape)
+    for start in range(0, len(targets), 2000):
+        sl = slice(start, start + 2000)
+        count[sl] = _segments_intersect(a[sl], targets[sl], sa, sb).sum(axis=1)
+    return count
 
 
 
