@@ -296,7 +296,6 @@ def follow(eq: BoundaryEquation, start: Vertex, borders, direction: int, h0: flo
     t = t0 = tangent(v.J) * direction
     h = h0
     bend = np.zeros_like(t)
-    dJ = None  # change of the Jacobian per unit length over the last step
     out: list = []
     while True:
         if len(out) >= settings.max_points:
@@ -323,8 +322,7 @@ def follow(eq: BoundaryEquation, start: Vertex, borders, direction: int, h0: flo
             continue
         # second-order predictor: the tangent's turn per unit length over the last step
         wp = v.w + h * t + (0.5 * h * h) * bend
-        J0 = v.J if dJ is None else v.J + h * dJ  # the Jacobian extrapolated along the curve
-        nv, ok = correct(eq, wp, J0, borders, t, float(np.dot(t, wp)), settings.xtol, settings.max_newton)
+        nv, ok = correct(eq, wp, v.J, borders, t, float(np.dot(t, wp)), settings.xtol, settings.max_newton)
         disp = float(np.linalg.norm(nv.w[:2] - wp[:2])) if ok else math.inf
         if ok and disp <= 0.3 * h and _inside(nv.w):
             nb = eq.borders_from(nv, borders)
@@ -334,9 +332,7 @@ def follow(eq: BoundaryEquation, start: Vertex, borders, direction: int, h0: flo
             turn = math.acos(max(-1.0, min(1.0, float(np.dot(nt, t))))) if np.all(np.isfinite(nt)) else math.pi
             if turn <= settings.max_turn or h <= 4 * settings.min_step:
                 out.append(nv2)
-                length = float(np.linalg.norm(nv2.w - v.w))
-                bend = (nt - t) / length
-                dJ = (nv2.J - v.J) / length
+                bend = (nt - t) / float(np.linalg.norm(nv2.w - v.w))
                 borders, v, t = nb, nv2, nt
                 # closed: back at the start, heading the way the branch left it
                 # (a tongue's other side passes near the start heading the other way)
