@@ -169,3 +169,29 @@ def test_make_figures_with_a_grid_check_layer_and_a_cache(tmp_path, monkeypatch)
     # another grid is another chart: not taken from the cache
     with pytest.raises(AssertionError, match="traced again"):
         make_figures(tmp_path, panels=["6b"], grid=(9, 3), cache=cache, executor=hill.sweep.SerialExecutor())
+
+
+def test_fig5d_traces_the_sum_zone_between_the_bending_modes():
+    """Fig. 5(d) (tau = 0.5 tau_max, c_d = 0.004) holds the (f1+f2)/2 zone, from about 3.1 deg at f0 = 2.43.
+
+    A trial corrector start (an extrapolated Jacobian) traced every Fig. 4(d)
+    curve but lost this zone here (23 curves instead of 26), and no other
+    test saw it.  Its interior is checked by full analyses: well inside the
+    zone's tip (0.1 deg above it, which is far more than the tracer's
+    corner resolution of 0.02 deg) the system is unstable, and the traced
+    regions say so.
+    """
+    from hill.figures import FIGURE_MAX_HARMONICS
+    from hill.models import Driveline, driveline_factory
+
+    model = Driveline()
+    fac = driveline_factory(model, x="f0", y="offset_deg", c_d=0.004, tau_frac=0.5)
+    bl = hill.trace_boundaries(fac, (0.05, model.f2 * (1 - 1e-3)), (0.0, 10.0),
+                               options={"max_harmonics": FIGURE_MAX_HARMONICS})
+    zone = [b for b in bl if b.label.startswith("(f1+f2)/2")]
+    assert zone, sorted({b.label for b in bl})
+    tip = min((b.points[np.argmin(b.points[:, 1])] for b in zone), key=lambda p: p[1])
+    assert 2.3 < tip[0] < 2.5 and 2.5 < tip[1] < 3.5, tip
+    inside = (tip[0], tip[1] + 0.1)
+    assert not hill.analyze(fac(*inside), max_harmonics=FIGURE_MAX_HARMONICS).stable
+    assert bl.unstable(*inside)
