@@ -20,6 +20,26 @@ SINGLE_THREAD_MAX_SIZE = 1000
 _controller = None
 
 
+def _get_controller():
+    global _controller
+    if _controller is None:
+        from threadpoolctl import ThreadpoolController
+
+        _controller = ThreadpoolController()
+    return _controller
+
+
+def blas_thread_limit() -> int:
+    """Threads BLAS may use in this process now (1 inside :func:`blas_threads_for` or a sweep's worker).
+
+    Returns
+    -------
+    int
+    """
+    return max((lib.num_threads or 1 for lib in _get_controller().select(user_api="blas").lib_controllers),
+               default=1)
+
+
 def blas_threads_for(size: int):
     """Context limiting BLAS to one thread when ``size`` is small.
 
@@ -32,11 +52,6 @@ def blas_threads_for(size: int):
     -------
     context manager
     """
-    global _controller
     if size >= SINGLE_THREAD_MAX_SIZE:
         return contextlib.nullcontext()
-    if _controller is None:
-        from threadpoolctl import ThreadpoolController
-
-        _controller = ThreadpoolController()
-    return _controller.limit(limits=1, user_api="blas")
+    return _get_controller().limit(limits=1, user_api="blas")

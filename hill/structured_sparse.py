@@ -34,6 +34,7 @@ from scipy.sparse.linalg import splu
 
 from .structured import (LEFT_STEPS, MAX_ITERATIONS, QUADRATIC_RATIO, REMAINDER_FRACTION, STEP_EPS_FACTOR,
                          StructuredSolution, _first_order_vectors, fit_harmonics)
+from ._threads import blas_thread_limit
 from .system import PeriodicSystem
 
 __all__ = ["SparseChain", "SPARSE_MAX_DENSITY"]
@@ -102,14 +103,7 @@ MIN_RUNS_PER_THREAD = 8
 
 def _newton_threads(m: int) -> int:
     """Threads for ``m`` independent Newton runs: BLAS's current thread limit, at most one per 8 runs."""
-    try:
-        from threadpoolctl import threadpool_info
-
-        limit = max((i.get("num_threads") or 1 for i in threadpool_info() if i.get("user_api") == "blas"),
-                    default=1)
-    except Exception:  # pragma: no cover - threadpoolctl is a dependency; never fail on it
-        limit = 1
-    return max(1, min(limit, os.cpu_count() or 1, m // MIN_RUNS_PER_THREAD))
+    return max(1, min(blas_thread_limit(), os.cpu_count() or 1, m // MIN_RUNS_PER_THREAD))
 
 
 class SparseChain:

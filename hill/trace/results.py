@@ -230,15 +230,22 @@ def _segments_intersect(p1, p2, q1, q2) -> np.ndarray:
     return ((d1 > 0) != (d2 > 0)) & ((d3 > 0) != (d4 > 0))
 
 
+def _segment_crossings(a, b, sa, sb) -> np.ndarray:
+    """Number of crossings of each segment a[i]-b[i] with the segments sa[j]-sb[j], in chunks of 2000."""
+    count = np.zeros(len(a), int)
+    if len(sa):
+        for start in range(0, len(a), 2000):
+            sl = slice(start, start + 2000)
+            count[sl] = _segments_intersect(a[sl], b[sl], sa, sb).sum(axis=1)
+    return count
+
+
 def _crossing_count(a, b, polylines) -> np.ndarray:
     """Number of crossings of each segment a[i]-b[i] with the polylines."""
     count = np.zeros(len(a), int)
     for line in polylines:
-        if len(line) < 2:
-            continue
-        for start in range(0, len(a), 2000):
-            sl = slice(start, start + 2000)
-            count[sl] += _segments_intersect(a[sl], b[sl], line[:-1], line[1:]).sum(axis=1)
+        if len(line) >= 2:
+            count += _segment_crossings(a, b, line[:-1], line[1:])
     return count
 
 
@@ -365,7 +372,7 @@ def _parity_verdict(scan, lines, targets) -> np.ndarray:
                 k = index_of[ky * nx + kx]
                 if k < 0 or k in vote_of:
                     continue
-                flips = _pair_crossings(anchors[k], T, seg_a[near], seg_b[near]) % 2 == 1
+                flips = _segment_crossings(np.broadcast_to(anchors[k], T.shape), T, seg_a[near], seg_b[near]) % 2 == 1
                 vote_of[k] = verdict[k] ^ flips
                 votes += np.where(vote_of[k], 1.0, -1.0)
         res = votes > 0
@@ -379,20 +386,6 @@ def _parity_verdict(scan, lines, targets) -> np.ndarray:
                 res[i] = verdict[k] ^ flips
         out[pts] = res
     return out
-
-
-def _pair_crossings(anchor, targets, sa, sb) -> np.ndarray:
-    """Crossings of each segment ``anchor``-``targets[i]`` with the segments ``sa[j]``-``sb[j]``."""
-    if len(sa) == 0:
-        return np.zeros(len(targets), int)
-    count = np.zeros(len(targets), int)
-    a = np.broadcast_to(anchor, targets.shape)
-    for start in range(0, len(targets), 2000):
-        sl = slice(start, start + 2000)
-        count[sl] = _segments_intersect(a[sl], targets[sl], sa, sb).sum(axis=1)
-    return count
-
-
 
 
 def scan_edges(scan) -> list:
