@@ -33,6 +33,7 @@ made about the printed text.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import warnings
 from dataclasses import dataclass
@@ -41,6 +42,7 @@ from functools import cached_property
 import numpy as np
 
 from ..system import PeriodicSystem
+from .quadratic_basis import quadratic_basis
 
 __all__ = ["Driveline", "ValidityWarning", "MATRIX_NAMES", "FORCE_NAMES", "N_DOF"]
 
@@ -378,6 +380,39 @@ def misalignment_angles(values) -> dict:
     return out
 
 
+#: The model parameters other than ``delta``, ``gamma`` and ``tau``: one
+#: quadratic basis of the coefficient groups is kept per set of their values.
+_BASIS_FIELDS = ("eps", "xi_v", "eps_shear", "nu", "mu", "c_d")
+
+
+@functools.lru_cache(maxsize=32)
+def _group_basis(key: tuple):
+    """The coefficient groups of the models with parameters ``key`` (:data:`_BASIS_FIELDS`),
+    as a quadratic basis in ``(delta + gamma, delta - gamma, phi_s)``, or None where they
+    are not quadratic.
+
+    The sum and difference of the angles are the basis's variables so that
+    the entries that vanish for offset misalignment (``gamma = -delta``:
+    the ``(delta + gamma)^2`` terms) vanish exactly there too, as they do in
+    the transcription, and those that vanish for ``gamma = delta`` likewise.
+    """
+    base = Driveline(**dict(zip(_BASIS_FIELDS, key)))
+    k_phi = base.k_phi
+
+    def evaluate(x):
+        # halving is exact: the samples' angles are the transcription's own
+        d, g, p = 0.5 * (x[0] + x[1]), 0.5 * (x[0] - x[1]), x[2]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ValidityWarning)
+            # phi_s = -tau / k_phi: tau = -k_phi p gives phi_s = p (exactly at the
+            # power-of-two sample steps)
+            m = dataclasses.replace(base, delta=d, gamma=g, tau=-k_phi * p)
+        return {(coef, part, power): a for (coef, part), terms in m._grouped_exact().items()
+                for power, a in terms.items()}
+
+    return quadratic_basis(evaluate, 3)
+
+
 @dataclass(frozen=True)
 class Driveline:
     """Parameters of the segmented driveline (ND, Eq. 19-22), with its model.
@@ -677,7 +712,23 @@ class Driveline:
 
     @cached_property
     def _grouped(self) -> dict:
-        """Eq. 18b coefficients grouped as ``{(coef, part): {power: array}}``."""
+        """Eq. 18b coefficients grouped as ``{(coef, part): {power: array}}``.
+
+        From the quadratic basis in ``(delta + gamma, delta - gamma, phi_s)``
+        of the model's other parameters (:mod:`hill.models.quadratic_basis`), or from the
+        transcribed brackets where no basis holds.
+        """
+        basis = _group_basis(tuple(getattr(self, name) for name in _BASIS_FIELDS))
+        if basis is None:
+            return self._grouped_exact()
+        out: dict = {}
+        x = (self.delta + self.gamma, self.delta - self.gamma, self.phi_s)
+        for (coef, part, power), a in basis(x).items():
+            out.setdefault((coef, part), {})[power] = a
+        return out
+
+    def _grouped_exact(self) -> dict:
+        """:attr:`_grouped` from the transcribed Appendix A brackets (:attr:`_parts`)."""
         groups = {
             ("M", 0): ("M", "M0"), ("M", "c"): ("Mc2",), ("M", "s"): ("Ms2",),
             ("C", 0): ("G", "Csd", "Caux", "C0"), ("C", "c"): ("Cc2",), ("C", "s"): ("Cs2",),
