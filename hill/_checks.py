@@ -15,6 +15,8 @@ def real_number(value, name: str, *, positive: bool = False) -> float:
     part (a complex with an exactly zero one is taken as real), NaN and
     infinities, and with ``positive`` anything not above zero.
     """
+    if type(value) is float and math.isfinite(value) and (value > 0.0 or not positive):
+        return value  # the common case, checked in a fraction of the general path's time
     kind = "a positive" if positive else "a real"
     numeric = isinstance(value, numbers.Number) or (
         isinstance(value, (np.generic, np.ndarray)) and np.ndim(value) == 0 and np.issubdtype(np.asarray(value).dtype, np.number)

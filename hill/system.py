@@ -322,8 +322,17 @@ class PeriodicSystem:
         for name, size in (("C", nC), ("K", nK)):
             if size != n:
                 raise ValueError(f"{name} is {size}x{size} but M is {n}x{n}")
-        coefs = {"M": _trim(Mc), "C": _trim(Cc), "K": _trim(Kc)}
-        system = cls(omega, 2, {k: _readonly(v) for k, v in coefs.items()})
+        return cls._from_exponential(omega, {"M": Mc, "C": Cc, "K": Kc})
+
+    @classmethod
+    def _from_exponential(cls, omega: float, coefs: dict) -> "PeriodicSystem":
+        """Second-order system from checked exponential coefficients: trimmed, kept read-only, mass certified.
+
+        ``coefs`` maps ``"M", "C", "K"`` to finite complex arrays ``(2H+1, n,
+        n)`` of one ``n`` and a checked ``omega`` (what :meth:`from_fourier`
+        makes of its input, or a model's own already-validated matrices).
+        """
+        system = cls(omega, 2, {k: _readonly(_trim(coefs[k])) for k in ("M", "C", "K")})
         system._check_mass()
         return system
 

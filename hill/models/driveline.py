@@ -802,13 +802,18 @@ class Driveline:
         try:
             with np.errstate(over="raise", invalid="raise"):
                 for name in ("M", "C", "K"):
-                    parts = [
-                        self._combine(self._grouped[(name, key)].items(), f0) for key in (0, "c", "s")
-                    ]
-                    coef[name] = {0: parts[0], 1: (parts[1], parts[2])}
+                    mean, cos, sin = (self._combine(self._grouped[(name, key)].items(), f0) for key in (0, "c", "s"))
+                    # X(t) = X0 + Xc cos + Xs sin: harmonics +-1 are (Xc -+ i Xs) / 2
+                    x = np.empty((3,) + mean.shape, complex)
+                    x[1] = mean
+                    x[2].real = x[0].real = 0.5 * cos
+                    x[2].imag = -0.5 * sin
+                    x[0].imag = 0.5 * sin
+                    coef[name] = x
+            omega = PeriodicSystem._check_omega(2.0 * f0)
         except (OverflowError, FloatingPointError):
             raise ValueError(f"f0 = {f0!r} is too large: the driveline's coefficients overflow") from None
-        return PeriodicSystem.from_fourier(2.0 * f0, coef["M"], coef["C"], coef["K"])
+        return PeriodicSystem._from_exponential(omega, coef)
 
     def nominal_matrices(self, f0: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Mass, damping and stiffness of the nominal system, Eq. 18a.
