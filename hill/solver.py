@@ -247,7 +247,8 @@ def _pencil_scale(system: PeriodicSystem, N: int) -> float:
     return 1.0 + c["K"] + c["C"] + N * system.omega * max(1.0, c["M"])
 
 
-def _solve(system: PeriodicSystem, N: int, start=None, chain=None, timings=None, tol: float = 0.0, pick=None):
+def _solve(system: PeriodicSystem, N: int, start=None, chain=None, timings=None, tol: float = 0.0, pick=None,
+           retry: bool = True):
     """One truncation: selected, corrected exponents and their data.
 
     With a ``start`` (unfolded exponents and eigenvectors of a nearby
@@ -258,12 +259,14 @@ def _solve(system: PeriodicSystem, N: int, start=None, chain=None, timings=None,
     (``MIN_HARMONICS``, cheap) and refined at ``N`` from there; if that fails
     too, the dense eigen-decomposition at ``N`` decides.  ``pick`` (from
     ``select``) chooses the exponents wanted among all classes of a dense
-    level.
+    level.  ``retry=False`` skips the second attempt: a start that is
+    itself a dense level of this system (at ``MIN_HARMONICS`` or more) holds
+    the same classes as the fresh ones, or better-resolved ones.
     """
     t0 = time.perf_counter()
     if start is not None and chain is not None:
         found = _structured_or_none(system, N, start, chain, tol)
-        if found is None and N > MIN_HARMONICS:
+        if found is None and N > MIN_HARMONICS and retry:
             _tick(timings, "structured-failed", t0)
             # only the classes are wanted: no left vectors, no corrections
             fresh = _picked(_dense_classes(system, MIN_HARMONICS, timings), pick)
@@ -1082,8 +1085,8 @@ def analyze(
         if start[0].size == 0:
             raise ValueError(f"select={select!r} selects no exponent of this system")
 
-    def level(N, start):
-        return _solve(system, N, start, chain, timings, tol, pick)
+    def level(N, start, retry=True):
+        return _solve(system, N, start, chain, timings, tol, pick, retry)
 
     if harmonics is not None:
         runs = [level(harmonics, start)]
@@ -1101,7 +1104,9 @@ def analyze(
             N_next = _predict_harmonics(runs, tol, H, max_harmonics)
             if N_next <= runs[-1]["N"]:
                 break
-            runs.append(level(N_next, runs[-1]["start"]))
+            # from a dense level of this system, a failed structured attempt is not
+            # retried from the dense classes at MIN_HARMONICS (no better start)
+            runs.append(level(N_next, runs[-1]["start"], retry="structured" in runs[-1]["solver"]))
             change = exponent_distance(runs[-1]["exponents"], runs[-2]["exponents"], omega)
             history.append((N_next, change))
             consistent = _consistent(runs[-2], runs[-1], change, tol)
