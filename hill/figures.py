@@ -438,11 +438,13 @@ def make_figures(folder, panels=None, model=None, executor=None, grid=None, cach
             results[name] = result
         _write_summary(folder, {n: results[n] for n in names if n in results})  # kept after every panel
 
-    try:
+    def figure3():
         if "3" in names:
             t0 = time.perf_counter()
             results["3"] = _figure3(model, folder)
             results["3"] = dataclasses.replace(results["3"], seconds=time.perf_counter() - t0)
+
+    try:
         keys = {c: _chart_key(model, table[c[0]], table[c[0]].fixed[c[1]], tol, settings, grid) for c in charts}
         for c in charts:
             hit = _cached(cache, keys[c])
@@ -450,8 +452,11 @@ def make_figures(folder, panels=None, model=None, executor=None, grid=None, cach
                 done[c] = hit
         todo = [c for c in charts if c not in done]
         if side_by_side:
+            # the longest charts first, so that no worker is left alone with one at the end
+            todo.sort(key=lambda c: _expected_cost(table[c[0]], table[c[0]].fixed[c[1]]), reverse=True)
             futures = {executor.submit(_trace_chart, model, table[c[0]], table[c[0]].fixed[c[1]], tol, settings,
                                        grid): c for c in todo}
+            figure3()  # while the pool traces
             for fut in as_completed(futures):
                 c = futures[fut]
                 done[c] = fut.result()
@@ -461,6 +466,7 @@ def make_figures(folder, panels=None, model=None, executor=None, grid=None, cach
                           file=sys.stderr, flush=True)
                 finish_panels()
         else:
+            figure3()
             for c in todo:
                 done[c] = _trace_chart(model, table[c[0]], table[c[0]].fixed[c[1]], tol, settings, grid,
                                        executor=executor, progress=progress)
@@ -471,6 +477,17 @@ def make_figures(folder, panels=None, model=None, executor=None, grid=None, cach
         if own:
             executor.shutdown(wait=True, cancel_futures=True)
     return {n: results[n] for n in names if n in results}
+
+
+def _expected_cost(panel: Panel, fixed: dict) -> tuple:
+    """Sort key of a chart's expected tracing time (larger first).
+
+    Measured on the paper's set (docs/figures.md): the charts at tau =
+    tau_max (Figs. 8d, 9d), where M(t) comes close to singular and analyses
+    climb to the harmonic cap, take the longest (up to 35 s each); then the
+    full-range charts (12-30 s), then the windows around one zone (3-15 s).
+    """
+    return (fixed.get("tau_frac", 0.0) >= 1.0, panel.f0_range[1] - panel.f0_range[0])
 
 
 def _write_summary(folder, results) -> None:

@@ -413,24 +413,26 @@ class _Tracer:
         bound = float(np.linalg.norm(BRACKET * n * self.scale))
 
         def verdict(sign):
-            r = self.analyse(np.clip(v.w[:2] + sign * BRACKET * n, 0, 1))
-            return None if r is None else bool(r.stable)
+            return _verdict(self.analyse(np.clip(v.w[:2] + sign * BRACKET * n, 0, 1)))
 
         # the vertex's own verdict and the side where Re lam should have the other
         # one (from the sensitivity): one analysis when they differ, as they should
-        r0 = self.analyse(v.w)
+        v0 = _verdict(self.analyse(v.w))
         up = None
         if v.sensitivity is not None and np.all(np.isfinite(v.sensitivity)):
             slope = float(np.dot(v.sensitivity * self.scale, n))
             up = 1 if slope > 0 else -1 if slope < 0 else None
-        if r0 is not None and up is not None:
-            first = up if r0.stable else -up
-            if verdict(first) not in (None, bool(r0.stable)):
+        if v0 is not None and up is not None:
+            first = up if v0 else -up
+            if verdict(first) not in (None, v0):
                 return (CERTIFIED, bound)
-        verdicts = [verdict(1), verdict(-1)]
+        verdicts = [verdict(1)]
+        if verdicts[0] is None:  # no certificate either way: spare the other side's analysis
+            return (UNVERIFIED, math.nan)
+        verdicts.append(verdict(-1))
         if None in verdicts:
             return (UNVERIFIED, math.nan)
-        if verdicts[0] != verdicts[1] or (r0 is not None and bool(r0.stable) not in verdicts):
+        if verdicts[0] != verdicts[1] or (v0 is not None and v0 not in verdicts):
             return (CERTIFIED, bound)
         return (COVERED, math.nan) if not verdicts[0] else (UNVERIFIED, math.nan)
 
@@ -516,6 +518,21 @@ class _Tracer:
         nv = eq.rebordered(nv, eq.borders_from(nv, borders))
         eq.jacobian(nv)
         return nv
+
+
+def _verdict(r):
+    """The stability verdict of an analysis, or None where it decides nothing.
+
+    An analysis that missed its tolerance decides only where its growth
+    rate lies farther from the stability threshold than its error estimate
+    (where M(t) is nearly singular the estimate can exceed the growth
+    rate a thousandfold, and the verdict is a coin toss).
+    """
+    if r is None:
+        return None
+    if not r.converged and not abs(r.growth_rate - STABILITY_TOL * r.omega) > r.error_estimate:
+        return None
+    return bool(r.stable)
 
 
 def _near_real_axis(eq, v) -> bool:
