@@ -427,3 +427,25 @@ def test_mean_system_hints_find_a_zone_the_scan_misses():
     for kind in ("a", "b"):
         errs = [np.max(np.abs(_exact(kind, 2, b.x) - b.y)) for b in near4]
         assert min(errs) < 1e-8
+
+
+def test_bracket_verdicts_need_a_deciding_analysis():
+    """An analysis that missed its tolerance decides a bracket side only where its
+    growth rate is farther from the threshold than its error estimate."""
+    from types import SimpleNamespace
+
+    from hill.result import STABILITY_TOL
+    from hill.trace.tracer import _verdict
+
+    def result(growth, error, converged):
+        return SimpleNamespace(converged=converged, growth_rate=growth, omega=2.0, error_estimate=error,
+                               stable=growth <= STABILITY_TOL * 2.0)
+
+    assert _verdict(None) is None
+    assert _verdict(result(1e-3, 1e-12, True)) is False
+    assert _verdict(result(-1e-3, 1e-12, True)) is True
+    # unconverged: decides when |growth - threshold| > error, not otherwise
+    assert _verdict(result(-1e-3, 1e-5, False)) is True
+    assert _verdict(result(1e-3, 1e-5, False)) is False
+    assert _verdict(result(5.7e-4, 0.31, False)) is None  # the nearly singular M(t) of Fig. 9(d) at 8 deg
+    assert _verdict(result(-1e-6, 1e-5, False)) is None
