@@ -670,8 +670,11 @@ class PeriodicSystem:
             return complex(-np.trace(np.linalg.solve(M0, C0)))
         samples = 64 * (self.bandwidth + 1)
         ts = np.arange(samples) * self.period / samples
-        Ms = _evaluate_many(self.coefficients["M"], self.omega, ts)
-        Cs = _evaluate_many(self.coefficients["C"], self.omega, ts)
+        Mc, Cc = self.coefficients["M"], self.coefficients["C"]
+        if _is_exactly_real(Mc) and _is_exactly_real(Cc):  # real M(t), C(t): real solves, half the work
+            Ms, Cs = _evaluate_many_real(Mc, self.omega, ts), _evaluate_many_real(Cc, self.omega, ts)
+        else:
+            Ms, Cs = _evaluate_many(Mc, self.omega, ts), _evaluate_many(Cc, self.omega, ts)
         return complex(-np.trace(np.linalg.solve(Ms, Cs), axis1=1, axis2=2).mean())
 
     def bandwidth_of(self, name: str) -> int:
