@@ -25,6 +25,7 @@ import tempfile
 import time
 import warnings
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
+import dataclasses
 from dataclasses import dataclass
 from typing import Callable, Sequence
 
@@ -336,13 +337,65 @@ def _run_chain(factory, points, guess, method, tol, options, parent_pid, keep: b
     warm = method == "hill" and "harmonics" not in options and "guess" not in options
     out = []
     previous = guess if warm else None
+    last = []  # the chain's last two converged (point, result), newest last
     for x, y in points:
-        opts = options if previous is None else {**options, "guess": previous}
+        point = np.array([float(x), float(y)])
+        start = _extrapolated_start(last, point) if len(last) == 2 else previous
+        opts = options if start is None else {**options, "guess": start}
         record, reason, result = evaluate_point(factory, float(x), float(y), method, tol, opts)
         if warm and result is not None and result.converged:
             previous = result
+            last = (last + [(point, result)])[-2:]
         out.append((record, reason, result if keep else None))
     return out
+
+
+#: A chain's next point is extrapolated from its last two only when it lies
+#: ahead of them on their line: the step ratio ``t`` within (0, 2], and the
+#: part of the new step off that line at most this fraction of the step.
+EXTRAPOLATION_OFF_LINE = 0.1
+
+#: An exponent is extrapolated only when its change between the two results,
+#: times ``max(t, 1)``, is below this fraction of its distance to the nearest
+#: other start exponent: a change as large as that is a reordered or shifted
+#: class, not a smooth motion.
+EXTRAPOLATION_SEPARATION = 0.25
+
+
+def _extrapolated_start(last, point):
+    """The newest result of a chain with its start exponents moved on to ``point``.
+
+    ``last`` holds the chain's two last converged ``(point, result)``.  Along
+    a line (a chart's row, a traced curve's certified vertices) the exponents
+    move smoothly: the start ``lam_1 + t (lam_1 - lam_0)``, ``t`` the ratio of
+    the steps, is second-order accurate where ``lam_1`` alone is first-order,
+    and saves the structured solver about one Newton step.  Each new
+    exponent is matched to the nearest old one (the results sort their
+    exponents, so positions move); one whose change is not small next to its
+    separation from the others keeps ``lam_1``, and the eigenvectors are
+    ``result_1``'s.
+    The analysis verifies the result either way: a start only changes how
+    fast it converges, and the result within ``tol``.
+    """
+    (p0, r0), (p1, r1) = last
+    d0, d1 = p1 - p0, point - p1
+    n0 = float(d0 @ d0)
+    s0, s1 = r0.info.get("start"), r1.info.get("start")
+    if not n0 > 0 or s0 is None or s1 is None or s0[0].shape != s1[0].shape:
+        return r1
+    t = float(d1 @ d0) / n0
+    if not (0.0 < t <= 2.0 and np.linalg.norm(d1 - t * d0) <= EXTRAPOLATION_OFF_LINE * np.linalg.norm(d1)):
+        return r1
+    lam1, Q1 = s1
+    lam0 = s0[0]
+    change = lam1 - lam0[np.argmin(np.abs(lam1[:, None] - lam0[None, :]), axis=1)]  # to the nearest old one
+    gaps = np.abs(lam1[:, None] - lam1[None, :])
+    np.fill_diagonal(gaps, np.inf)
+    smooth = np.abs(change) * max(t, 1.0) <= EXTRAPOLATION_SEPARATION * gaps.min(axis=1, initial=np.inf)
+    if not smooth.any():
+        return r1
+    lam = lam1 + np.where(smooth, t * change, 0.0)
+    return dataclasses.replace(r1, info={**r1.info, "start": (lam, Q1)})
 
 
 # -------------------------------------------------------------------- cache

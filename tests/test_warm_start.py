@@ -70,3 +70,51 @@ def test_driveline_point_warm_started_from_a_neighbour():
 def test_bad_guess_is_refused(bad):
     with pytest.raises(ValueError, match="guess must be a positive integer"):
         hill.analyze(mathieu(1.0, 0.2), guess=bad)
+
+
+def test_chain_start_is_extrapolated_along_a_line():
+    """The next start of a chain, from its last two results, is second-order accurate:
+    along a row of the driveline chart its exponents are much closer to the new
+    point's than the last result's are (first order)."""
+    from hill.models import Driveline, driveline_factory
+    from hill.sweep import _extrapolated_start
+
+    fac = driveline_factory(Driveline(c_d=0.004), x="f0", y="offset_deg")
+    pts = [np.array([f0, 5.0]) for f0 in (1.30, 1.31, 1.32)]
+    r0 = hill.analyze(fac(*pts[0]), tol=1e-10)
+    r1 = hill.analyze(fac(*pts[1]), tol=1e-10, guess=r0)  # a chain: r1 started from r0
+    r2 = hill.analyze(fac(*pts[2]), tol=1e-10)
+    start = _extrapolated_start([(pts[0], r0), (pts[1], r1)], pts[2])
+    omega = r2.omega
+    truth = r2.info["start"][0]
+
+    def err(lam):
+        d = lam[:, None] - truth[None, :]
+        d = np.abs(d - 1j * omega * np.round(d.imag / omega))
+        return d.min(axis=1).max()
+
+    first, second = err(r1.info["start"][0]), err(start.info["start"][0])
+    # a smooth motion over steps h = 0.01: the first-order error ~ |lam'| h, the
+    # second-order one ~ |lam''| h^2 / 2 (the worst of the 18 exponents measured
+    # 3.7e-4 against 2.6e-5 here); a start no better than the last result fails
+    assert second < 0.1 * first, (first, second)
+    assert start.info["start"][1] is r1.info["start"][1]  # the newest eigenvectors
+    # behind the last point, or off the line: the last result unchanged
+    assert _extrapolated_start([(pts[0], r0), (pts[1], r1)], pts[0]) is r1
+    assert _extrapolated_start([(pts[0], r0), (pts[1], r1)], pts[1] + np.array([0.0, 0.05])) is r1
+
+
+def test_chain_start_keeps_exponents_that_jump():
+    """An exponent whose change is not small next to its separation from the others
+    (a reordered or shifted class) is not extrapolated."""
+    from dataclasses import replace
+
+    from hill.sweep import _extrapolated_start
+
+    r = hill.analyze(hill.examples.mathieu(1.0, 0.5))
+    lam, Q = r.info["start"]
+    moved = lam.copy()
+    moved[0] = moved[0] + 0.6 * np.min(np.abs(lam[0] - lam[1:]))  # a jump, not a motion
+    r0 = replace(r, info={**r.info, "start": (moved, Q)})
+    out = _extrapolated_start([(np.array([0.0, 0.0]), r0), (np.array([1.0, 0.0]), r)], np.array([2.0, 0.0]))
+    assert out is r or np.allclose(out.info["start"][0][0], lam[0])
