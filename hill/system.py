@@ -57,6 +57,15 @@ FLOOR_FRACTIONS = (0.5, 0.125)
 #: oldest first, at most this many.
 _CERTIFIED_MASSES: dict = {}
 _CERTIFIED_MASSES_MAX = 512
+#: Trapezoidal samples per harmonic of the first rule of ``mean_trace``, the
+#: most per harmonic it doubles to, and the agreement of two successive
+#: rules (relative to the largest sampled trace) at which it stops.  The
+#: driveline stops at 64 samples (agreement 1e-17), against the fixed 128 of
+#: before; the rounding of the mean itself is ~1e-16.
+MEAN_TRACE_START = 16
+MEAN_TRACE_MAX = 4096
+MEAN_TRACE_TOL = 1e-13
+
 #: Only masses this small are remembered (the driveline's are 3.9 kB).
 _CERTIFIED_MASS_BYTES = 1 << 16
 
@@ -576,8 +585,10 @@ class PeriodicSystem:
     @cached_property
     def is_real(self) -> bool:
         """True if every coefficient is real for real ``t``."""
+        # exact conjugate symmetry (the common case: real input) is checked first, cheaply
         return all(
-            np.allclose(c, np.conj(c[::-1]), rtol=0, atol=1e-14 * max(1.0, np.abs(c).max()))
+            _is_exactly_real(c)
+            or np.allclose(c, np.conj(c[::-1]), rtol=0, atol=1e-14 * max(1.0, np.abs(c).max()))
             for c in self.coefficients.values()
         )
 
@@ -650,9 +661,11 @@ class PeriodicSystem:
 
         The sum of the Floquet exponents equals this value modulo
         ``i omega``.  For a constant mass matrix it is exact from the mean
-        coefficients; otherwise it is evaluated by the trapezoidal rule on
-        ``64 (H + 1)`` points, which is spectrally accurate for a smooth
-        periodic integrand.  Computed once per system.
+        coefficients; otherwise it is evaluated by the trapezoidal rule,
+        which is spectrally accurate for a smooth periodic integrand, on
+        ``16 (H + 1)`` points doubled until two successive rules agree to
+        ``MEAN_TRACE_TOL`` of the largest sampled trace (at most ``4096 (H +
+        1)`` points).  Computed once per system.
 
         Returns
         -------
@@ -668,14 +681,29 @@ class PeriodicSystem:
             M0 = self.coefficients["M"][0]
             C0 = self.coefficients["C"][self.bandwidth_of("C")]
             return complex(-np.trace(np.linalg.solve(M0, C0)))
-        samples = 64 * (self.bandwidth + 1)
-        ts = np.arange(samples) * self.period / samples
         Mc, Cc = self.coefficients["M"], self.coefficients["C"]
-        if _is_exactly_real(Mc) and _is_exactly_real(Cc):  # real M(t), C(t): real solves, half the work
-            Ms, Cs = _evaluate_many_real(Mc, self.omega, ts), _evaluate_many_real(Cc, self.omega, ts)
-        else:
-            Ms, Cs = _evaluate_many(Mc, self.omega, ts), _evaluate_many(Cc, self.omega, ts)
-        return complex(-np.trace(np.linalg.solve(Ms, Cs), axis1=1, axis2=2).mean())
+        real = _is_exactly_real(Mc) and _is_exactly_real(Cc)  # real M(t), C(t): real solves, half the work
+        evaluate = _evaluate_many_real if real else _evaluate_many
+
+        def traces(ts):
+            return -np.trace(np.linalg.solve(evaluate(Mc, self.omega, ts), evaluate(Cc, self.omega, ts)),
+                             axis1=1, axis2=2)
+
+        # trapezoidal rule, doubled (the new points are the old ones' midpoints)
+        # until two rules agree: for this analytic periodic integrand the error
+        # falls geometrically, so the finer rule is far more accurate than their
+        # difference; a nearly singular M(t) (poles near the real axis) needs more
+        m = MEAN_TRACE_START * (self.bandwidth + 1)
+        values = traces(np.arange(m) * self.period / m)
+        coarse = values.mean()
+        while True:
+            values = np.concatenate([values, traces((np.arange(m) + 0.5) * self.period / m)])
+            m *= 2
+            fine = values.mean()
+            scale = float(np.abs(values).max())
+            if abs(fine - coarse) <= MEAN_TRACE_TOL * scale or m >= MEAN_TRACE_MAX * (self.bandwidth + 1):
+                return complex(fine)
+            coarse = fine
 
     def bandwidth_of(self, name: str) -> int:
         """Highest harmonic of one coefficient (its centre index).

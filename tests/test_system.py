@@ -283,3 +283,17 @@ def test_balanced_coordinates_keep_a_certified_mass_floor():
     sv = np.linalg.svd(_evaluate_many(b.coefficients["M"], 1.0, np.linspace(0, b.period, 1001)), compute_uv=False)
     assert 0 < b._mass_floor <= sv[:, -1].min()
     assert b._mass_floor == pytest.approx(s._mass_floor * d.min() ** 2, rel=1e-15)
+
+
+@pytest.mark.parametrize("a", [0.3, 0.9, 0.99])
+def test_mean_trace_of_a_nearly_singular_mass_matches_the_closed_form(a):
+    """M(t) = 1 + a cos t, C = c: mean of trace(-M^-1 C) = -c / sqrt(1 - a^2)
+    (the mean of 1 / (1 + a cos t)).  Near a = 1 the integrand's poles approach
+    the real axis and the trapezoidal rule converges slowly (rate
+    (1 - sqrt(1 - a^2)) / a per sample: 0.87 at a = 0.99, so 128 samples
+    leave 1e-8); the doubling rule must keep going.  Bound: a few ulps of
+    the result (the trapezoidal sum of a few hundred terms)."""
+    c = 0.7
+    s = hill.PeriodicSystem.from_fourier(1.0, M={0: [[1.0]], 1: ([[a]], [[0.0]])}, C=[[c]], K=[[1.0]])
+    exact = -c / np.sqrt(1.0 - a * a)
+    assert abs(s.mean_trace() - exact) <= 1e-14 * abs(exact)
