@@ -449,3 +449,23 @@ def test_bracket_verdicts_need_a_deciding_analysis():
     assert _verdict(result(1e-3, 1e-5, False)) is False
     assert _verdict(result(5.7e-4, 0.31, False)) is None  # the nearly singular M(t) of Fig. 9(d) at 8 deg
     assert _verdict(result(-1e-6, 1e-5, False)) is None
+
+
+def test_vertices_between_disagreeing_ones_are_certified_unless_undecided():
+    from types import SimpleNamespace
+
+    from hill.trace.tracer import CERTIFIED, COVERED, UNVERIFIED, _between_disagreeing
+
+    def vert(status, undecided=False):
+        data = {"status": (status, 0.0)}
+        if undecided:
+            data["undecided"] = True
+        return SimpleNamespace(data=data)
+
+    verts = [vert(CERTIFIED)] + [vert(None) for _ in range(3)] + [vert(COVERED)] + [vert(None) for _ in range(3)] \
+        + [vert(COVERED)] + [vert(None) for _ in range(3)] + [vert(UNVERIFIED, undecided=True)]
+    idx = [0, 4, 8, 12]
+    # 0 -> 4 disagree: 1, 2, 3; 4 -> 8 agree; 8 -> 12 disagree, but 12 decides nothing
+    assert _between_disagreeing(idx, verts) == [1, 2, 3]
+    verts[12].data.pop("undecided")
+    assert _between_disagreeing(idx, verts) == [1, 2, 3, 9, 10, 11]

@@ -428,6 +428,8 @@ class _Tracer:
                 return (CERTIFIED, bound)
         verdicts = [verdict(1)]
         if verdicts[0] is None:  # no certificate either way: spare the other side's analysis
+            if v0 is None:
+                v.data["undecided"] = True  # neither the vertex's analysis nor its bracket decides
             return (UNVERIFIED, math.nan)
         verdicts.append(verdict(-1))
         if None in verdicts:
@@ -452,9 +454,7 @@ class _Tracer:
         self.probe.collect(pending)
         for i in idx:
             self.status(eq, verts[i])
-        # wherever two certified neighbours disagree, certify every vertex between
-        between = [i for a, b in zip(idx[:-1], idx[1:])
-                   if verts[a].data["status"][0] != verts[b].data["status"][0] for i in range(a + 1, b)]
+        between = _between_disagreeing(idx, verts)
         self.analyse_many([verts[i].w for i in between])
         for i in between:
             self.status(eq, verts[i])
@@ -518,6 +518,20 @@ class _Tracer:
         nv = eq.rebordered(nv, eq.borders_from(nv, borders))
         eq.jacobian(nv)
         return nv
+
+
+def _between_disagreeing(idx, verts) -> list:
+    """Indices of the vertices between two certified ones (``idx``) whose statuses differ.
+
+    Wherever two certified neighbours disagree, every vertex between is
+    certified, except next to a vertex whose analyses decide nothing (where
+    ``M(t)`` is nearly singular: the vertices between would be as undecided,
+    at the cost of an analysis at the harmonic cap each).
+    """
+    return [i for a, b in zip(idx[:-1], idx[1:])
+            if verts[a].data["status"][0] != verts[b].data["status"][0]
+            and not (verts[a].data.get("undecided") or verts[b].data.get("undecided"))
+            for i in range(a + 1, b)]
 
 
 def _verdict(r):
