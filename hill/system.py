@@ -60,8 +60,9 @@ _CERTIFIED_MASSES_MAX = 512
 #: Trapezoidal samples per harmonic of the first rule of ``mean_trace``, the
 #: most per harmonic it doubles to, and the agreement of two successive
 #: rules (relative to the largest sampled trace) at which it stops.  The
-#: driveline stops at 64 samples (agreement 1e-17), against the fixed 128 of
-#: before; the rounding of the mean itself is ~1e-16.
+#: driveline stops at 64 samples, against the fixed 128 of before (agreeing
+#: with 8192 samples to 1e-16 even at tau = tau_max, 8 deg, where the 128
+#: were 2e-15 off); the rounding of the mean itself is ~1e-16.
 MEAN_TRACE_START = 16
 MEAN_TRACE_MAX = 4096
 MEAN_TRACE_TOL = 1e-13

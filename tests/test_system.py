@@ -291,7 +291,7 @@ def test_mean_trace_of_a_nearly_singular_mass_matches_the_closed_form(a):
     (the mean of 1 / (1 + a cos t)).  Near a = 1 the integrand's poles approach
     the real axis and the trapezoidal rule converges slowly (rate
     (1 - sqrt(1 - a^2)) / a per sample: 0.87 at a = 0.99, so 128 samples
-    leave 1e-8); the doubling rule must keep going.  Bound: a few ulps of
+    leave 1.3e-7 of 4.96); the doubling rule must keep going.  Bound: a few ulps of
     the result (the trapezoidal sum of a few hundred terms)."""
     c = 0.7
     s = hill.PeriodicSystem.from_fourier(1.0, M={0: [[1.0]], 1: ([[a]], [[0.0]])}, C=[[c]], K=[[1.0]])
