@@ -683,8 +683,11 @@ def trace_boundaries(
         executor = (SerialExecutor() if workers == 1
                     else ProcessPoolExecutor(max_workers=workers, initializer=_die_with_parent))
     try:
+        # one chunk per scan row: each row is one warm-started chain (the default
+        # chunking of 225 points starts 57 of them cold)
         scan = stability_chart(factory, (names[0], np.linspace(x0, x1, nx)), (names[1], np.linspace(y0, y1, ny)),
-                               method=method, executor=executor, progress=progress, tol=tol, options=options)
+                               method=method, executor=executor, progress=progress, tol=tol, options=options,
+                               chunk_size=nx)
         t_scan = time.perf_counter() - t_start
         origin, scale = np.array([x0, y0]), np.array([x1 - x0, y1 - y0])
         probe = Probe(factory, method, tol, options, scale)
