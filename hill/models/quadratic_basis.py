@@ -53,13 +53,17 @@ class QuadraticBasis:
     coef : ndarray, shape (1 + 2d + d(d-1)/2, total)
         Rows: constant, linear terms, squares, then the products of pairs
         ``(i, j)``, ``i < j``; columns: the arrays' entries, concatenated.
+    dim : int
+        Number of parameters ``d``.
     """
 
-    def __init__(self, keys, shapes, coef):
+    def __init__(self, keys, shapes, coef, dim: int):
         self.keys, self.shapes = list(keys), list(shapes)
         self.coef = coef
-        self.dim = (-3 + int(round(np.sqrt(9 + 8 * (coef.shape[0] - 1))))) // 2
+        self.dim = int(dim)
         self._pairs = list(itertools.combinations(range(self.dim), 2))
+        if coef.shape[0] != 1 + 2 * self.dim + len(self._pairs):
+            raise ValueError(f"{coef.shape[0]} coefficient rows do not fit a quadratic in {dim} parameters")
         self._offsets = np.cumsum([0] + [int(np.prod(s)) for s in self.shapes])
 
     def monomials(self, x) -> np.ndarray:
@@ -109,7 +113,7 @@ def quadratic_basis(evaluate, dim: int) -> QuadraticBasis | None:
     for i, j in itertools.combinations(range(dim), 2):
         fij = flat(e[i] + e[j])[1]
         cross.append((fij - f0 - h * (lin[i] + lin[j]) - h * h * (sq[i] + sq[j])) / (h * h))
-    basis = QuadraticBasis(keys, shapes, np.array([f0] + lin + sq + cross))
+    basis = QuadraticBasis(keys, shapes, np.array([f0] + lin + sq + cross), dim)
     x = check_point(dim)
     direct = flat(x)[1]
     got = np.concatenate([np.asarray(v).ravel() for v in basis(x).values()])
