@@ -16,6 +16,7 @@ tolerance is *failed*: its reason is kept, and it is never stable.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import hashlib
 import json
 import os
@@ -25,7 +26,6 @@ import tempfile
 import time
 import warnings
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
-import dataclasses
 from dataclasses import dataclass
 from typing import Callable, Sequence
 
