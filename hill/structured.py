@@ -199,9 +199,10 @@ class Chain:
         work = self._work(N, b)
 
         def blocks(out, rows, h_up, h_dn):
+            # products written straight into the work array's views (no temporaries)
             flat = out.reshape(2, N, 2, b, n * n)
-            flat[:, :, 0] = (rows[:, :, 0].reshape(-1, P) @ coef[:, h_up]).reshape(2, N, b, n * n)
-            flat[:, :, 1] = (rows[:, :, 1].reshape(-1, P) @ coef[:, h_dn]).reshape(2, N, b, n * n)
+            np.matmul(rows[:, :, 0], coef[:, h_up], out=flat[:, :, 0])
+            np.matmul(rows[:, :, 1], coef[:, h_dn], out=flat[:, :, 1])
             return out
 
         DD = blocks(work["DD"], both[:, 1:], 1, 1)  # T_0 at harmonic +-j
