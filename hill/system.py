@@ -57,6 +57,10 @@ FLOOR_FRACTIONS = (0.5, 0.125)
 #: oldest first, at most this many.
 _CERTIFIED_MASSES: dict = {}
 _CERTIFIED_MASSES_MAX = 512
+
+#: Only masses this small are remembered (the driveline's are 3.9 kB).
+_CERTIFIED_MASS_BYTES = 1 << 16
+
 #: Trapezoidal samples per harmonic of the first rule of ``mean_trace``, the
 #: most per harmonic it doubles to, and the agreement of two successive
 #: rules (relative to the largest sampled trace) at which it stops.  The
@@ -66,9 +70,6 @@ _CERTIFIED_MASSES_MAX = 512
 MEAN_TRACE_START = 16
 MEAN_TRACE_MAX = 4096
 MEAN_TRACE_TOL = 1e-13
-
-#: Only masses this small are remembered (the driveline's are 3.9 kB).
-_CERTIFIED_MASS_BYTES = 1 << 16
 
 
 #: Masses certified by the full check, newest last, at most this many, as
@@ -183,14 +184,19 @@ def _fourier_to_exponential(spec, name: str) -> tuple[np.ndarray, int]:
     for k, (xc, xs) in terms.items():  # each harmonic once (dict keys)
         if k == 0:
             out[H] = xc
-        elif xc.dtype == float and xs.dtype == float:  # real parts written in place: no complex temporaries
-            out[H + k].real = out[H - k].real = 0.5 * xc
-            half_s = 0.5 * xs
-            out[H + k].imag, out[H - k].imag = -half_s, half_s
+        elif xc.dtype == float and xs.dtype == float:
+            _write_real_harmonic(out, H, k, xc, xs)
         else:
             out[H + k] = 0.5 * (xc - 1j * xs)
             out[H - k] = 0.5 * (xc + 1j * xs)
     return out, n
+
+
+def _write_real_harmonic(out: np.ndarray, H: int, k: int, xc: np.ndarray, xs: np.ndarray) -> None:
+    """``out[H +- k] = (xc -+ i xs) / 2`` for real ``xc, xs``: the parts written in place, no complex temporaries."""
+    out[H + k].real = out[H - k].real = 0.5 * xc
+    half_s = 0.5 * xs
+    out[H + k].imag, out[H - k].imag = -half_s, half_s
 
 
 def _pad(coef: np.ndarray, H: int) -> np.ndarray:
@@ -497,13 +503,16 @@ class PeriodicSystem:
         between the samples, and ``sigma_max(M(t)) <= max |M(t_i)|_F + s /
         2``.  A factorisation per sample instead of a singular value
         decomposition; any failure leaves the decision to the sampled SVDs.
-        Returns the certified floor ``s / 2`` (0.0, false, if not certified).
+        ``Mc`` is this system's mass, possibly scaled by a real number (its
+        conjugate symmetry, and so the choice of real arithmetic, is the
+        system's).  Returns the certified floor ``s / 2`` (0.0, false, if not
+        certified).
         """
         H = (Mc.shape[0] - 1) // 2
         if sv is None:
             sv = np.linalg.svd(Mc, compute_uv=False)  # every harmonic's singular values, (2H+1, n)
         L = self.omega * float(sum(abs(k - H) * sv[k, 0] for k in range(Mc.shape[0])))
-        real = _is_exactly_real(Mc)
+        real = self._exactly_real["M"]  # Mc is the mass scaled by a real number: the same symmetry
         diag = np.arange(Mc.shape[1])
         for fraction in FLOOR_FRACTIONS:
             s = fraction * float(sv[H, -1])
@@ -584,13 +593,18 @@ class PeriodicSystem:
         return {}
 
     @cached_property
+    def _exactly_real(self) -> dict:
+        """``{name: coefficient exactly conjugate-symmetric}`` (real ``X(t)`` with no rounding to bound)."""
+        return {k: _is_exactly_real(c) for k, c in self.coefficients.items()}
+
+    @cached_property
     def is_real(self) -> bool:
         """True if every coefficient is real for real ``t``."""
         # exact conjugate symmetry (the common case: real input) is checked first, cheaply
         return all(
-            _is_exactly_real(c)
+            self._exactly_real[k]
             or np.allclose(c, np.conj(c[::-1]), rtol=0, atol=1e-14 * max(1.0, np.abs(c).max()))
-            for c in self.coefficients.values()
+            for k, c in self.coefficients.items()
         )
 
     @property
@@ -683,7 +697,7 @@ class PeriodicSystem:
             C0 = self.coefficients["C"][self.bandwidth_of("C")]
             return complex(-np.trace(np.linalg.solve(M0, C0)))
         Mc, Cc = self.coefficients["M"], self.coefficients["C"]
-        real = _is_exactly_real(Mc) and _is_exactly_real(Cc)  # real M(t), C(t): real solves, half the work
+        real = self._exactly_real["M"] and self._exactly_real["C"]  # real M(t), C(t): real solves, half the work
         evaluate = _evaluate_many_real if real else _evaluate_many
 
         def traces(ts):

@@ -41,7 +41,7 @@ from functools import cached_property
 
 import numpy as np
 
-from ..system import PeriodicSystem
+from ..system import PeriodicSystem, _write_real_harmonic
 from .quadratic_basis import quadratic_basis
 
 __all__ = ["Driveline", "ValidityWarning", "MATRIX_NAMES", "FORCE_NAMES", "N_DOF"]
@@ -806,9 +806,7 @@ class Driveline:
                     # X(t) = X0 + Xc cos + Xs sin: harmonics +-1 are (Xc -+ i Xs) / 2
                     x = np.empty((3,) + mean.shape, complex)
                     x[1] = mean
-                    x[2].real = x[0].real = 0.5 * cos
-                    x[2].imag = -0.5 * sin
-                    x[0].imag = 0.5 * sin
+                    _write_real_harmonic(x, 1, 1, cos, sin)
                     coef[name] = x
             omega = PeriodicSystem._check_omega(2.0 * f0)
         except (OverflowError, FloatingPointError):
