@@ -13,6 +13,9 @@ uses for its lateral coordinates.  The shaft turns at ``Omega`` about ``+z``.
 * :class:`Bearing`: an isotropic linear bearing with stiffness and damping;
 * :class:`Rotor`: the chain of elements, its matrices, its periodic system
   at a speed, and the exact rotating-frame matrix of an isotropic rotor;
+  ``hinges=(...)`` makes nodes hinges (U-joints): the shafts either side
+  share the node's displacements but have their own tilts, the right-hand
+  tilts two more coordinates after the node's four;
 * :func:`jeffcott`: the two-degree-of-freedom Jeffcott rotor with an
   asymmetric shaft.
 
@@ -64,11 +67,20 @@ def _plane_mass(m: float, L: float) -> np.ndarray:
     ])
 
 
-def _planes(node: int):
-    """Element coordinates of the x-z and y-z bending planes, and the slope signs."""
-    i, j = NODE_DOF * node, NODE_DOF * (node + 1)
-    xz = [i, i + 3, j, j + 3]  # x, beta = dx/dz
-    yz = [i + 1, i + 2, j + 1, j + 2]  # y, alpha = -dy/dz
+#: Extra coordinates of a hinge node: the tilts (alpha, beta) of the shaft on
+#: its right, after the node's four.
+HINGE_DOF = 2
+
+
+def _planes(i: int, ti: int, j: int, tj: int):
+    """Element coordinates of the x-z and y-z bending planes, and the slope signs.
+
+    ``i``, ``j``: the first coordinate (``x``) of the element's two nodes;
+    ``ti``, ``tj``: the first of the tilts ``(alpha, beta)`` the element uses
+    at each (``i + 2`` and ``j + 2`` except at a hinge).
+    """
+    xz = [i, ti + 1, j, tj + 1]  # x, beta = dx/dz
+    yz = [i + 1, ti, j + 1, tj]  # y, alpha = -dy/dz
     return xz, yz, np.array([1.0, -1.0, 1.0, -1.0])
 
 
@@ -189,12 +201,24 @@ class Rotor:
         Nodes held at ``x = y = 0`` (ideal pinned supports; their tilts stay
         free).  Their two displacement coordinates are removed from every
         matrix.
+    hinges : tuple of int, optional
+        Interior nodes (1 .. elements - 1) where the shaft is hinged, as at a
+        U-joint: the elements either side share the node's ``x, y`` but each
+        has its own tilts, and no bending moment passes the hinge.  The
+        node's ``alpha, beta`` belong to the element on its left; two more
+        coordinates right after them, ``alpha_r, beta_r``, to the element on
+        its right (:meth:`hinge_slopes` gives the slopes either side, for
+        :class:`hill.models.UJoint`).  A disk at a hinge may have mass but
+        no ``Id`` or ``Ip`` (it would be unclear which shaft carries it).
+        Default none: the layout and every matrix are then as without the
+        option.
     """
 
     elements: tuple
     disks: tuple = field(default=())
     bearings: tuple = field(default=())
     pinned: tuple = field(default=())
+    hinges: tuple = field(default=())
 
     def __post_init__(self):
         for name, kind in (("elements", ShaftElement), ("disks", Disk), ("bearings", Bearing)):
@@ -216,10 +240,23 @@ class Rotor:
         if len(set(pinned)) != len(pinned):
             raise ValueError(f"Rotor.pinned repeats a node: {pinned}")
         object.__setattr__(self, "pinned", tuple(int(p) for p in pinned))
+        hinges = tuple(self.hinges)
+        for h in hinges:
+            _check_node(h, "Rotor.hinges")
+            if not 0 < h < last:
+                raise ValueError(f"hinge at node {h}: a hinge joins two elements, so it must be an interior "
+                                 f"node 1..{last - 1}")
+        if len(set(hinges)) != len(hinges):
+            raise ValueError(f"Rotor.hinges repeats a node: {hinges}")
+        for d in self.disks:
+            if d.node in hinges and (d.Id or d.Ip):
+                raise ValueError(f"the disk at hinge node {d.node} has Id or Ip, but a hinge's two shafts tilt "
+                                 "separately; put the disk's rotary inertia at a neighbouring node")
+        object.__setattr__(self, "hinges", tuple(sorted(int(h) for h in hinges)))
 
     @classmethod
     def uniform(cls, n_elements: int, length: float, EI: float, mass_per_length: float, *,
-                asymmetry: float = 0.0, disks=(), bearings=(), pinned=()) -> "Rotor":
+                asymmetry: float = 0.0, disks=(), bearings=(), pinned=(), hinges=()) -> "Rotor":
         """A uniform shaft of ``n_elements`` equal elements.
 
         Parameters
@@ -237,6 +274,8 @@ class Rotor:
             :class:`Disk` and :class:`Bearing` objects.
         pinned : sequence of int, optional
             Nodes held at ``x = y = 0``.
+        hinges : sequence of int, optional
+            Interior nodes that are hinges (see :class:`Rotor`).
 
         Returns
         -------
@@ -246,17 +285,33 @@ class Rotor:
             raise ValueError(f"n_elements must be a positive integer, got {n_elements!r}")
         L = _positive(length, "length") / n_elements
         el = ShaftElement(L, EI, mass_per_length, asymmetry)
-        return cls((el,) * int(n_elements), tuple(disks), tuple(bearings), tuple(pinned))
+        return cls((el,) * int(n_elements), tuple(disks), tuple(bearings), tuple(pinned), tuple(hinges))
 
     # ------------------------------------------------------------ matrices
     @property
+    def _base(self) -> list:
+        """First coordinate (``x``) of each node in the full layout."""
+        out, i = [], 0
+        for k in range(len(self.elements) + 1):
+            out.append(i)
+            i += NODE_DOF + (HINGE_DOF if k in self.hinges else 0)
+        return out
+
+    @property
     def _full(self) -> int:
-        return NODE_DOF * (len(self.elements) + 1)
+        return NODE_DOF * (len(self.elements) + 1) + HINGE_DOF * len(self.hinges)
+
+    def _element_planes(self, e: int):
+        """:func:`_planes` of element ``e``: at a hinge on its left it takes the right-hand tilts."""
+        base = self._base
+        i, j = base[e], base[e + 1]
+        return _planes(i, i + (NODE_DOF if e in self.hinges else 2), j, j + 2)
 
     @property
     def _kept(self) -> np.ndarray:
         """Coordinates of the full node layout that are not pinned."""
-        drop = {NODE_DOF * p + a for p in self.pinned for a in (0, 1)}
+        base = self._base
+        drop = {base[p] + a for p in self.pinned for a in (0, 1)}
         return np.array([i for i in range(self._full) if i not in drop])
 
     def _restrict(self, X: np.ndarray) -> np.ndarray:
@@ -265,29 +320,62 @@ class Rotor:
 
     @property
     def n(self) -> int:
-        """Number of coordinates: ``4 (elements + 1)``, less two per pinned node."""
+        """Number of coordinates: ``4 (elements + 1)``, plus two per hinge, less two per pinned node."""
         return self._kept.size
 
     @property
     def pairs(self) -> list:
         """Coordinate pairs that turn with the shaft: ``(x, y)`` and ``(alpha, beta)`` of each node.
 
-        Indices are those of the (restricted) matrices.
+        A hinge node has a third pair, ``(alpha_r, beta_r)``.  Indices are
+        those of the (restricted) matrices.
         """
         where = {int(c): i for i, c in enumerate(self._kept)}
-        full = [(NODE_DOF * k + a, NODE_DOF * k + a + 1) for k in range(self._full // NODE_DOF) for a in (0, 2)]
-        return [(where[i], where[j]) for i, j in full if i in where]
+        return [(where[i], where[j]) for i, j in self._full_pairs if i in where]
 
     @property
     def _full_pairs(self) -> list:
-        return [(NODE_DOF * k + a, NODE_DOF * k + a + 1) for k in range(self._full // NODE_DOF) for a in (0, 2)]
+        out = []
+        for k, b in enumerate(self._base):
+            extra = (NODE_DOF,) if k in self.hinges else ()
+            out += [(b + a, b + a + 1) for a in (0, 2) + extra]
+        return out
+
+    def hinge_slopes(self, node: int) -> np.ndarray:
+        """Rows giving the slopes either side of a hinge, for :class:`hill.models.UJoint`.
+
+        Parameters
+        ----------
+        node : int
+            A node of :attr:`hinges`.
+
+        Returns
+        -------
+        ndarray, shape (4, n)
+            ``v'`` and ``w'`` of the shaft on the left (the driving shaft when
+            power flows towards higher nodes), then of the shaft on the right,
+            as ``rows @ q``: ``v' = dx/dz = beta`` and ``w' = dy/dz = -alpha``.
+
+        Raises
+        ------
+        ValueError
+            If ``node`` is not a hinge.
+        """
+        if isinstance(node, bool) or not isinstance(node, (int, np.integer)) or node not in self.hinges:
+            raise ValueError(f"node {node!r} is not a hinge of this rotor (hinges: {self.hinges})")
+        where = {int(c): i for i, c in enumerate(self._kept)}
+        b = self._base[node]
+        rows = np.zeros((4, self.n))
+        for r, (index, sign) in enumerate(((b + 3, 1.0), (b + 2, -1.0), (b + 5, 1.0), (b + 4, -1.0))):
+            rows[r, where[index]] = sign
+        return rows
 
     def _shaft_matrix(self, plane_matrix) -> np.ndarray:
         """The shaft elements' ``plane_matrix(element)`` (4 x 4, one bending plane) assembled in both planes."""
         A = np.zeros((self._full, self._full))
         for e, el in enumerate(self.elements):
             ae = plane_matrix(el)
-            xz, yz, sgn = _planes(e)
+            xz, yz, sgn = self._element_planes(e)
             A[np.ix_(xz, xz)] += ae
             A[np.ix_(yz, yz)] += sgn[:, None] * ae * sgn[None, :]
         return A
@@ -301,7 +389,7 @@ class Rotor:
         """
         M = self._shaft_matrix(lambda el: _plane_mass(el.mass_per_length, el.length))
         for d in self.disks:
-            i = NODE_DOF * d.node
+            i = self._base[d.node]
             M[i, i] += d.mass
             M[i + 1, i + 1] += d.mass
             M[i + 2, i + 2] += d.Id
@@ -320,7 +408,7 @@ class Rotor:
         """
         G = np.zeros((self._full, self._full))
         for d in self.disks:
-            i = NODE_DOF * d.node
+            i = self._base[d.node]
             G[i + 2, i + 3] += d.Ip
             G[i + 3, i + 2] -= d.Ip
         return self._restrict(G)
@@ -334,7 +422,7 @@ class Rotor:
         """
         C = np.zeros((self._full, self._full))
         for b in self.bearings:
-            i = NODE_DOF * b.node
+            i = self._base[b.node]
             C[i, i] += b.c
             C[i + 1, i + 1] += b.c
         return self._restrict(C)
@@ -348,7 +436,7 @@ class Rotor:
         """
         K = self._shaft_matrix(lambda el: _plane_stiffness(el.EI, el.length))
         for b in self.bearings:
-            i = NODE_DOF * b.node
+            i = self._base[b.node]
             K[i, i] += b.k
             K[i + 1, i + 1] += b.k
         return self._restrict(K)
@@ -371,7 +459,7 @@ class Rotor:
             if el.asymmetry == 0.0:
                 continue
             ke = el.asymmetry * _plane_stiffness(el.EI, el.length)
-            xz, yz, sgn = _planes(e)
+            xz, yz, sgn = self._element_planes(e)
             De = np.zeros((self._full, self._full))
             De[np.ix_(xz, xz)] += ke
             De[np.ix_(yz, yz)] -= sgn[:, None] * ke * sgn[None, :]
