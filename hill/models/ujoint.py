@@ -251,6 +251,19 @@ def _series(samples: np.ndarray) -> dict:
     return out
 
 
+def _derivative(series: dict, angles: np.ndarray, speed: float, order: int) -> np.ndarray:
+    """The ``order``-th time derivative of a series in multiples of ``speed``, at the shaft angles.
+
+    ``d^m/dt^m cos(k W t) = (k W)^m cos(k W t + m pi / 2)``, and the same for ``sin``.
+    """
+    out = 0.0
+    for k in HARMONICS:
+        c, s = series[k]
+        turned = k * angles + 0.5 * order * np.pi
+        out = out + (k * speed) ** order * (np.multiply.outer(np.cos(turned), c) + np.multiply.outer(np.sin(turned), s))
+    return out
+
+
 def _angles() -> np.ndarray:
     return np.pi * np.arange(SAMPLES) / SAMPLES
 
@@ -421,7 +434,7 @@ class UJointChain:
 
         With Eq. 17 the load inertia's term in the equations of motion is
         ``J_L Omega_L' dphi_L/dq``.  Writing ``phi_L = Omega t + phi_0(t) +
-        g(t) @ q + q @ H(t) @ q / 2 + ...`` and linearising at ``q = 0``:
+        g(t) @ q + q @ H(t) @ q / 2 + ...`` and linearising at ``q = 0``::
 
             M(t) = J_L g g^T,    C(t) = 2 J_L g g'^T,
             K(t) = J_L (g g''^T + phi_0'' H),   forcing -J_L phi_0'' g,
@@ -453,24 +466,14 @@ class UJointChain:
             raise ValueError(f"inertia must be >= 0, got {J!r}")
         W = real_number(speed, "speed", positive=True)
         x = _angles()
-        g = _series(self.gradient(x))
-        # time derivatives of the 2 Omega series g(t) at the speed W
-        dg = {0: np.zeros(self.n), **{k: (k * W * g[k][1], -k * W * g[k][0]) for k in HARMONICS}}
-        ddg = {0: np.zeros(self.n), **{k: (-(k * W) ** 2 * g[k][0], -(k * W) ** 2 * g[k][1]) for k in HARMONICS}}
-
-        def at(series):
-            return series[0] + sum(c * np.cos(k * x)[:, None] + s * np.sin(k * x)[:, None]
-                                   for k, (c, s) in ((k, series[k]) for k in HARMONICS))
-
-        gs, dgs, ddgs = at(g), at(dg), at(ddg)
-        nominal = sum(j._nominal(x) for j in self.joints)
-        n0 = _series(nominal)
-        acc = -sum((k * W) ** 2 * (n0[k][0] * np.cos(k * x) + n0[k][1] * np.sin(k * x)) for k in HARMONICS)
+        g = self.gradient(x)
+        dg, ddg = (_derivative(_series(g), x, W, order) for order in (1, 2))
+        acc = _derivative(_series(sum(j._nominal(x) for j in self.joints)), x, W, 2)   # phi_0''
         H = self.hessian(x)
-        M = _series(J * gs[:, :, None] * gs[:, None, :])
-        C = _series(2 * J * gs[:, :, None] * dgs[:, None, :])
-        K = _series(J * (gs[:, :, None] * ddgs[:, None, :] + acc[:, None, None] * H))
-        f = _series(-J * acc[:, None] * gs)
+        M = _series(J * g[:, :, None] * g[:, None, :])
+        C = _series(2 * J * g[:, :, None] * dg[:, None, :])
+        K = _series(J * (g[:, :, None] * ddg[:, None, :] + acc[:, None, None] * H))
+        f = _series(-J * acc[:, None] * g)
         terms = [_term(name, _clean(s)) for name, s in (("M", M), ("C", C), ("K", K))]
         return terms, _forcing(_clean(f))
 
