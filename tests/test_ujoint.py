@@ -25,7 +25,8 @@ import scipy.linalg
 
 import floquet_ref
 import hill
-from hill.models import (Bearing, Disk, Driveline, Rotor, ShaftElement, UJoint, UJointChain, driveline_chain)
+from hill.models import (Bearing, Disk, Driveline, PeriodicTerm, Rotor, UJoint, UJointChain, assemble,
+                         driveline_chain)
 from hill.models import driveline as transcription
 
 from .test_rotor import _matched
@@ -539,3 +540,54 @@ def test_a_disk_with_mass_only_may_sit_at_a_hinge():
     rot = Rotor.uniform(4, 1.0, 1.0, 1.0, hinges=(2,), disks=[Disk(2, 1.0)])
     i = 8                                       # x of node 2
     assert rot.mass()[i, i] - Rotor.uniform(4, 1.0, 1.0, 1.0, hinges=(2,)).mass()[i, i] == pytest.approx(1.0)
+
+
+# ------------------------------------------------------------ the driveline rebuilt
+def _driveline_from_the_block(d: Driveline, f0: float):
+    """The paper's nominal model (Eq. 18a) plus the block's torque and load-inertia terms
+    of joints A, B, C, in the printed row scaling: Eq. 18b without its truncations
+    (exact windup phase, third and fourth order in the angles, 4 Omega kept)."""
+    M, C, K = d.replace(delta=0.0, gamma=0.0, tau=0.0).nominal_matrices(f0)
+    S = _printed_rows(d.mu)
+    chain = driveline_chain(d.delta, d.gamma, windup=d.phi_s)
+    terms = [chain.torque_terms(d.tau)[0]]
+    if d.delta or d.gamma:
+        terms += chain.load_inertia_terms(d.mu, f0)[0]
+    scaled = []
+    for t in terms:
+        mean = S @ t.mean
+        if t.coefficient == "M":
+            mean[8, 8] -= 1.0                    # the nominal M already holds J_L on the torsion mode
+        scaled.append(PeriodicTerm(t.coefficient, mean, {k: (S @ c, S @ s) for k, (c, s) in t.harmonics.items()}))
+    return assemble(f0, M, C, K, scaled)
+
+
+def _growth(system):
+    return float(np.max(hill.analyze(system, tol=1e-9).exponents.real))
+
+
+def test_driveline_rebuilt_from_the_block_converges_to_the_printed_model_with_the_angle():
+    """The torsion-bending zone near (f_phi + f1)/2 (offset misalignment, no torque):
+    the peak growth rates of the printed model and of the one rebuilt from the block
+    differ by the terms the paper drops (third order in the angles and the 4 Omega
+    harmonic), so the relative difference must shrink with the angle (measured 22.6 %
+    at 8 deg, 6.6 % at 5 deg, 0.76 % at 3 deg; bound 2 % at 3 deg)."""
+    differences = []
+    for degrees, f0 in ((8.0, 0.566), (5.0, 0.563), (3.0, 0.562)):
+        d = Driveline.offset(degrees)
+        printed, block = _growth(d.system(f0)), _growth(_driveline_from_the_block(d, f0))
+        assert printed > 0 and block > 0, degrees
+        differences.append(abs(block - printed) / printed)
+    assert differences[0] > differences[1] > differences[2]
+    assert differences[2] < 0.02
+
+
+def test_driveline_rebuilt_from_the_block_has_the_papers_torque_zone():
+    """Aligned, tau = 0.5 tau_max, c_d = 0.004 (Fig. 7): unstable at f0 = 0.991 in both
+    models, stable at 0.95; the growth rates differ by 6.1 % (the block's exact
+    windup phase against the paper's first order in phi_s = -0.45 rad; bound 10 %)."""
+    d = Driveline.with_torque_fraction(0.5, c_d=0.004)
+    printed, block = _growth(d.system(0.991)), _growth(_driveline_from_the_block(d, 0.991))
+    assert printed > 0 and block > 0
+    assert abs(block - printed) < 0.1 * printed
+    assert _growth(_driveline_from_the_block(d, 0.95)) < 0
