@@ -52,9 +52,9 @@ from .periodic_terms import PeriodicTerm
 __all__ = ["UJoint", "UJointChain", "driveline_chain"]
 
 #: Samples of the shaft angle over half a revolution from which the harmonics
-#: are read by a discrete Fourier transform: exact for the harmonics ``0, 2,
-#: 4, 6`` of the speed that products of two ``2 Omega`` series can hold (the
-#: highest is ``4 Omega``; 8 samples resolve up to ``6 Omega`` without aliasing).
+#: are read by a discrete Fourier transform.  Eight samples of a real series
+#: with period ``pi / Omega`` give its harmonics up to ``6 Omega`` exactly (no
+#: aliasing); the products of two ``2 Omega`` series built here reach ``4 Omega``.
 SAMPLES = 8
 
 #: Harmonics (in multiples of the speed) of the terms built here.
@@ -178,7 +178,7 @@ class UJoint:
         return q
 
     def _partials(self, angle):
-        """Partial derivatives of Delta in (a, b, theta) at q = 0, each shaped like ``angle``."""
+        """Partial derivatives of Delta in (a, b, theta) at q = 0, and Delta itself ("0"), each shaped like ``angle``."""
         two = self._angle(angle)
         s, c = np.sin(two), np.cos(two)
         a, b = self.theta_v, self.theta_w
