@@ -47,6 +47,17 @@ CONSISTENCY_FACTOR = 3.0
 #: this fraction of tol (a margin for the decay not being exactly geometric).
 TARGET_MARGIN = 0.1
 
+#: A warm start's truncation is lowered to the smallest one at which its
+#: eigenvectors' energy fraction at the edge harmonic, times the pencil
+#: scale, is below ``TARGET_MARGIN * tol`` (:func:`_resolved_harmonics`).
+#: Measured on the driveline at eight points (f0 0.25-3.9, 2-10 deg), the
+#: first-order correction at a truncation ``N`` was between 4e-7 and 0.9
+#: times that edge fraction of the vectors of ``N = 10``, and the pencil
+#: scale is 22-253 there: the rule keeps the correction one to three orders
+#: below the target, and chose 5-7 harmonics where a cold analysis took 3-6.
+#: A level that still misses ``tol`` continues upward as any other.
+RESOLVED_EDGE_FACTOR = 1.0
+
 #: Rounding estimate of an eigenvalue: this factor times machine epsilon times
 #: the pencil norm times the eigenvalue's condition number (the first-order
 #: effect of a backward error eps |A|).  Measured: next to Mathieu's a_0 curve
@@ -1055,7 +1066,7 @@ def analyze(
                              "pass the same select, or a full result")
         if d is not None:
             start = (start[0], start[1] / d[None, :, None])
-        guess = guess.harmonics
+        guess = _resolved_harmonics(guess, system, tol)
     if guess is not None:
         if isinstance(guess, bool) or not isinstance(guess, (int, np.integer)) or guess < 1:
             raise ValueError(f"guess must be a positive integer or a FloquetResult of hill.analyze, got {guess!r}")
@@ -1201,6 +1212,42 @@ def _picker(select, s: int):
     if not 0 <= lo <= hi:
         raise ValueError(f"select=('band', f_lo, f_hi) needs 0 <= f_lo <= f_hi, got {select!r}")
     return lambda lam: np.flatnonzero((np.abs(lam.imag) >= lo) & (np.abs(lam.imag) <= hi))
+
+
+def _resolved_harmonics(result: FloquetResult, system: PeriodicSystem, tol: float) -> int:
+    """The truncation a warm start from ``result`` begins at: its own, or a smaller one it over-resolves.
+
+    Along a sweep or a traced curve every analysis starts at its
+    neighbour's truncation, so a truncation raised at one hard point (a
+    near-degenerate pair whose change between levels needed many harmonics
+    to settle) was carried along the rest of the chain: on the Fig. 4(d)
+    trace 93 analyses ran at ``N = 10`` with first-order corrections of
+    about 1e-23.  The truncation error of a level is bounded, in practice,
+    by the eigenvectors' energy fraction at its edge harmonic ``+-N``
+    (:data:`RESOLVED_EDGE_FACTOR`), so the start is the smallest ``N`` (at
+    least :data:`MIN_HARMONICS`) from which every edge fraction of
+    ``result``'s vectors, times the pencil scale, is below ``TARGET_MARGIN
+    * tol``.  This only chooses where the adaptive scheme begins: a level
+    that misses ``tol`` by its own estimate goes on upward.
+    """
+    N = int(result.harmonics)
+    energy = result.harmonic_content
+    if energy is None or N <= MIN_HARMONICS or energy.shape[1] != 2 * N + 1:
+        return N
+    e = energy.sum(axis=2)  # (m, 2N+1)
+    with np.errstate(all="ignore"):
+        e = e / e.sum(axis=1, keepdims=True)
+    edge = np.maximum(e[:, N::-1], e[:, N:]).max(axis=0)  # edge[k]: largest fraction at harmonic -k or k
+    if not np.all(np.isfinite(edge)):
+        return N
+    small = RESOLVED_EDGE_FACTOR * _pencil_scale(system, N) * edge <= TARGET_MARGIN * tol
+    if not small[N]:
+        return N
+    # the smallest k from which every edge fraction out to N is small
+    k = N
+    while k > MIN_HARMONICS and small[k - 1]:
+        k -= 1
+    return k
 
 
 def _start_of(result: FloquetResult, system: PeriodicSystem):

@@ -172,13 +172,15 @@ def test_200_dof_least_damped_20_are_the_exact_least_damped():
 def test_warm_started_sweep_on_the_sparse_path_stays_one_level(rotor52):
     # a start from a point 5% away in speed: before the frozen Newton step was
     # limited to small first steps, its stale factors gave a left vector whose
-    # condition read 4e12 and the truncation grew from call to call
+    # condition read 4e12 and the truncation grew from call to call (a warm
+    # start may begin below its guess's truncation where the guess's
+    # eigenvectors resolve the edge: hill.solver._resolved_harmonics)
     _, _, full, _ = rotor52
     prev = full
     for speed in (2.1, 2.2):
         rot = _rotor(12)
         r = hill.analyze(rot.system(speed), tol=1e-8, guess=prev)
-        assert r.info["single_level"] and r.harmonics == full.harmonics and r.converged
+        assert r.info["single_level"] and r.harmonics <= full.harmonics and r.converged
         exact = -np.exp(_exact_exponents(rot, speed) * np.pi / speed)
         assert _nearest(r.multipliers, exact).max() < 1e-8
         prev = r

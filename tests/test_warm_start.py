@@ -66,6 +66,33 @@ def test_driveline_point_warm_started_from_a_neighbour():
     assert wrapped_error(warm.exponents, ref.exponents, s.omega) <= warm.error_estimate + ref.error_estimate
 
 
+@pytest.mark.parametrize("point", [(0.3, 9.0), (1.5, 8.0), (3.0, 9.5)])
+def test_over_resolved_guess_starts_at_a_smaller_truncation(point):
+    # A neighbour analysed at 10 harmonics (first-order corrections 1e-19
+    # to 1e-26 there) is a start for its exponents, not a truncation to
+    # keep: the warm analysis begins where the neighbour's eigenvectors say
+    # the edge is resolved, is accepted there alone, and agrees with the
+    # time domain within the two estimates.  On the code before, it ran at
+    # 10 harmonics.
+    fac = driveline_factory(c_d=0.004)
+    x, y = point
+    first = hill.analyze(fac(x, y), tol=1e-8, harmonics=10)
+    s = fac(x * 1.001, y)
+    warm = hill.analyze(s, tol=1e-8, guess=first)
+    ref = floquet_ref.analyze(s)
+    assert warm.harmonics < 10 and warm.info["single_level"] and warm.converged
+    assert wrapped_error(warm.exponents, ref.exponents, s.omega) <= warm.error_estimate + ref.error_estimate
+
+
+def test_resolved_guess_keeps_its_truncation():
+    # A guess whose own edge is not over-resolved (the adaptive result of
+    # a point) is started at its truncation, as before.
+    fac = driveline_factory(c_d=0.004)
+    first = hill.analyze(fac(1.5, 8.0), tol=1e-8)
+    warm = hill.analyze(fac(1.5015, 8.0), tol=1e-8, guess=first)
+    assert warm.harmonics >= first.harmonics
+
+
 @pytest.mark.parametrize("bad", [0, -2, 2.5, True, "4"])
 def test_bad_guess_is_refused(bad):
     with pytest.raises(ValueError, match="guess must be a positive integer"):
