@@ -211,3 +211,107 @@ def test_newton_threads_follow_the_blas_limit():
         assert SS._newton_threads(400) == 1
     assert SS._newton_threads(8) == 1
     assert 1 <= SS._newton_threads(400) <= (os.cpu_count() or 1)
+
+
+def _chains_and_starts(monkeypatch):
+    """Patch ``SparseChain.newton`` to record each call's chain and starts; returns the list it fills."""
+    import hill.structured_sparse as SS
+
+    calls = []
+    newton = SS.SparseChain.newton
+
+    def recorded(self, N, lam0, Q0, tol=0.0, method=None):
+        calls.append((self, N, np.array(lam0), np.array(Q0), tol))
+        return newton(self, N, lam0, Q0, tol, method)
+
+    monkeypatch.setattr(SS.SparseChain, "newton", recorded)
+    return calls
+
+
+def test_block_method_exponents_are_exact_at_52_dof(monkeypatch):
+    """hill.analyze with the block method (hill.structured_sparse.METHOD = "block") gives the exact multipliers."""
+    import hill.structured_sparse as SS
+
+    rot = _rotor(12)
+    s = rot.system(SPEED)
+    monkeypatch.setattr(SS, "METHOD", "block")
+    calls = _chains_and_starts(monkeypatch)
+    r = hill.analyze(s, tol=1e-9)
+    assert r.info["eigensolvers"][-1] == "structured-sparse" and r.converged and r.exponents.size == 2 * s.n
+    # the groups did the work: most starts were refined by their group's
+    # factors alone (170 of 198 over the two levels when measured), not by
+    # their own Newton runs
+    chains = {id(c[0]): c[0] for c in calls}.values()
+    grouped = sum(n for c in chains for what, n in c._block_stats if what == "accepted")
+    assert grouped > 0.5 * sum(c[2].size for c in calls)
+    # every multiplier is an exact one, and every exact one is found
+    exact = -np.exp(rot.rotating_frame_exponents(SPEED) * np.pi / SPEED)
+    assert _nearest(r.multipliers, exact).max() < 1e-8
+    assert _nearest(exact, r.multipliers).max() < 1e-8
+
+
+@pytest.mark.parametrize("settings,grouped", [
+    ({}, 0.5),  # groups across the strip, with every member's harmonic copies: 84 of 99 starts at N = 3
+    ({"BLOCK_MAX_RATE": 0.1, "BLOCK_COLUMNS": 2}, 0.04),  # only near-coincident pairs: 10 of 99
+])
+def test_block_method_agrees_with_per_exponent_newton(monkeypatch, settings, grouped):
+    """From the same starts, the block method and the per-exponent Newton runs give the same eigenpairs."""
+    import hill.structured_sparse as SS
+    from hill.structured import REMAINDER_FRACTION, STEP_EPS_FACTOR
+
+    s = _rotor(12).system(SPEED)
+    calls = _chains_and_starts(monkeypatch)
+    hill.analyze(s, tol=1e-9)  # the default method, recording each level's starts
+    monkeypatch.undo()
+    for name, value in settings.items():
+        monkeypatch.setattr(SS, name, value)
+    assert len(calls) >= 2
+    eps = np.finfo(float).eps
+    for chain, N, lam0, Q0, tol in calls:
+        a = chain.newton(N, lam0, Q0, tol, method="newton")
+        chain._block_stats.clear()
+        b = chain.newton(N, lam0, Q0, tol, method="block")
+        assert a.converged.all() and b.converged.all()
+        # the groups did the work: starts refined by their group's factors alone
+        assert sum(n for what, n in chain._block_stats if what == "accepted") > grouped * lam0.size
+        C, _ = chain._coefficients(N)
+        Ya, Za, Yb, Zb = (chain._to_internal(X) for X in (a.Q, a.Z, b.Q, b.Z))
+
+        def denominators(lam, Y, Z):
+            """|z^H T'(lam) y| / (|z| |T'(lam) y|): the inverse of each eigenvalue's condition."""
+            out = np.empty(lam.size)
+            for j in range(lam.size):
+                v = (C[1] + 2 * lam[j] * C[2]) @ Y[:, j]
+                out[j] = abs(np.vdot(Z[:, j], v)) / np.linalg.norm(Z[:, j]) / np.linalg.norm(v)
+            return out
+
+        da, db = denominators(a.eigenvalues, Ya, Za), denominators(b.eigenvalues, Yb, Zb)
+        # Tolerance: both runs stop once the bound on the step not taken
+        # (reported as the remainder, an estimate from the rate of the last
+        # steps) is below REMAINDER_FRACTION * tol, or where their steps
+        # reach the rounding floor (64 eps times the pencil scale |lam| +
+        # N omega + 1), which an eigenvalue resolves only to its condition
+        # (1 / the normalised denominator, up to 26 here) times that.  So
+        # the two agree to both remainders, twice the stop threshold and
+        # twice the conditioned floor.  Measured: at most 0.55 of it (the
+        # slow modes, |lam| = 5, at the N = 3 level: 2e-12 apart).
+        scale = np.abs(a.eigenvalues) + N * chain.omega + 1.0
+        bound = (a.remainder + b.remainder + 2 * REMAINDER_FRACTION * tol
+                 + 2 * STEP_EPS_FACTOR * eps * scale / np.minimum(da, db))
+        assert np.all(np.abs(a.eigenvalues - b.eigenvalues) <= bound)
+        # the left vectors: the same conditions to 1e-3 (measured 2e-5; left
+        # vectors that are no left eigenvectors give denominators off by
+        # their whole size, 1e-4 against 0.05 in a version that started the
+        # left iteration from the conjugate right vectors)
+        np.testing.assert_allclose(db, da, rtol=1e-3)
+
+
+def test_sparse_newton_method_must_be_newton_or_block():
+    s = _rotor(12).system(SPEED)
+    import hill.structured_sparse as SS
+
+    chain = SS.SparseChain(s)
+    Q0 = np.zeros((3, s.n, 1), complex)
+    Q0[1, 0, 0] = 1.0
+    with pytest.raises(ValueError, match="method"):
+        chain.newton(1, [1j], Q0, method="ritz")
