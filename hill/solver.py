@@ -324,7 +324,33 @@ def _dense_classes(system: PeriodicSystem, N: int, timings=None):
     if sel.index.size != system.state_dim:
         return mean_start(system)
     nq = system.n if system.order == 2 else system.state_dim
-    return spec.eigenvalues[sel.index], np.ascontiguousarray(spec.eigenvectors[:, :nq, sel.index])
+    lam, Q = spec.eigenvalues[sel.index], np.ascontiguousarray(spec.eigenvectors[:, :nq, sel.index])
+    if system.is_real:
+        lam, Q = _symmetric_window(lam, Q, spec.eigenvectors[:, :, sel.index], system)
+    return lam, Q
+
+
+def _symmetric_window(lam, Q, V, system: PeriodicSystem):
+    """A real system's classes as the copies whose centroids lie in ``[-1/2, 1/2)``.
+
+    The window rule places its unit window in the largest gap of all
+    centroids, so a class at centroid ``c`` can come with its conjugate's
+    copy at ``1 - c`` instead of the mirror at ``-c``; the structured solver
+    then pairs no conjugates and solves both (at 200 DOF, 398 of 400
+    exponents, hill/structured_sparse.py).  In the symmetric window every
+    class but one exactly at ``-1/2`` has its mirror beside it.  A copy is
+    the start ``(lam + i m omega, Q_{k+m})``, with one harmonic of room
+    added on each side so that no block is dropped.
+    """
+    N = (Q.shape[0] - 1) // 2
+    centroid = harmonic_energy(V, system.n).sum(axis=2) @ np.arange(-N, N + 1)
+    m = np.floor(centroid + 0.5).astype(int)
+    if not m.any():
+        return lam, Q
+    reach = int(np.abs(m).max())
+    Qp = fit_harmonics(Q, N + reach)
+    out = np.stack([shifted_copy(Qp[:, :, j], int(m[j])) for j in range(lam.size)], axis=2)
+    return lam + 1j * system.omega * m, out
 
 
 def _selected_classes(system: PeriodicSystem, chain: SparseChain, select, pick, timings=None):
@@ -426,7 +452,8 @@ def _structured_eigenpairs(system, N, start, chain, tol=0.0):
     starts_l = lam0[solve].astype(complex)
     starts_v = fit_harmonics(Q0[:, :, solve].astype(complex), N)
     clusters = [] if isinstance(chain, SparseChain) else _cluster_plan(N, lam0, Q0, solve, starts_l, omega)
-    sol = solve_structured(chain, N, starts_l, starts_v, tol, clusters=clusters)
+    pairs = [] if isinstance(chain, SparseChain) or not system.is_real else _solved_pairs(starts_l)
+    sol = solve_structured(chain, N, starts_l, starts_v, tol, clusters=clusters, pairs=pairs)
     for round_ in range(REPAIR_ROUNDS + 1):
         if not sol.converged.all():
             return None
@@ -740,6 +767,25 @@ def _conjugate_plan(lam0, omega):
     has = np.zeros(lam0.size, dtype=bool)
     has[upper[ok]] = True
     return solve, np.flatnonzero(has[solve])
+
+
+def _solved_pairs(lam) -> list:
+    """Positions ``(i, j)`` of solved starts that are each other's exact conjugates (upper member first).
+
+    These are the pairs :func:`_conjugate_plan` solves both (near the real
+    axis or the strip edge); :func:`hill.structured.solve_structured` may
+    split them after its first step.
+    """
+    lam = np.asarray(lam)
+    out, taken = [], set()
+    for i in np.flatnonzero(lam.imag > 0):
+        d = np.abs(lam - np.conj(lam[i]))
+        d[i] = np.inf
+        j = int(np.argmin(d))
+        if d[j] <= 1e-8 * (1.0 + abs(lam[i])) and lam[j].imag < 0 and j not in taken:
+            out.append((int(i), j))
+            taken.add(j)
+    return out
 
 
 def _finish(system, N, raw, V, W, energy, centroid, gap, rule, solver, dlam=None, remainder=None, denom=None,

@@ -111,6 +111,17 @@ CLUSTER_ITERATIONS = 1
 #: rows (steps of 0.1 in f0) 14 / 15 / 15 at 0.1 / 0.3 / 0.5.
 CLUSTER_SAFE_STEP = 0.3
 
+#: A real system's conjugate pair whose members are both solved (they start
+#: near the real axis or the strip edge, where a real multiplier may form,
+#: ``hill.solver.SELF_CONJUGATE_BAND``) is split after the first Newton step
+#: when each member's distance from that line (half the folded distance to its
+#: own conjugate) exceeds this many times its step: the step is the start's
+#: error to first order and the next iterate is within about its square, so
+#: the eigenvalue cannot reach the line, and the second member is the mirror
+#: of the first (``conj(lam)``, ``Y'_k = conj(Y_-k)``) instead of a Newton run
+#: of its own.  Only speed depends on it: a wrong split fails the class check.
+PAIR_SPLIT = 10.0
+
 #: A cluster's Ritz pairs go to its points by centroid distance plus value
 #: distance over this fraction of omega: copies of one class differ by one
 #: harmonic in centroid, near-degenerate classes by a few thousandths of
@@ -454,7 +465,7 @@ def mean_start(system: PeriodicSystem):
     return lam, (v / np.linalg.norm(v, axis=0, keepdims=True))[None]
 
 
-def solve_structured(chain: Chain, N: int, lam0, Q0, tol: float = 0.0, clusters=None) -> StructuredSolution:
+def solve_structured(chain: Chain, N: int, lam0, Q0, tol: float = 0.0, clusters=None, pairs=None) -> StructuredSolution:
     """Refine eigenpairs of the truncation ``N`` from starts ``(lam0, Q0)``.
 
     Parameters
@@ -487,6 +498,11 @@ def solve_structured(chain: Chain, N: int, lam0, Q0, tol: float = 0.0, clusters=
         subspace on which the problem is projected (Rayleigh-Ritz); its
         members take the Ritz pairs whose centroids are nearest zero, one
         each, so that two of them cannot converge to one eigenpair.
+    pairs : sequence of (int, int), optional
+        Positions ``(i, j)`` of starts that are each other's conjugates (a
+        real system's pair near the real axis or the strip edge, dense
+        chain only): after the first Newton step ``j`` becomes the mirror of
+        ``i`` when both lie far enough from that line (:data:`PAIR_SPLIT`).
 
     Returns
     -------
@@ -498,7 +514,31 @@ def solve_structured(chain: Chain, N: int, lam0, Q0, tol: float = 0.0, clusters=
         if not callable(clusters):
             clusters = [list(c) for c in clusters or []]
         return _solve_structured(chain, N, np.array(lam0, dtype=complex), fit_harmonics(np.asarray(Q0, complex), N), tol,
-                                 clusters)
+                                 clusters, list(pairs or []))
+
+
+def _split_pairs(pairs, active, fin, ok, ritz, a, lam, omega, mirror):
+    """After the first Newton step: which second members of conjugate pairs become mirrors (see :data:`PAIR_SPLIT`).
+
+    Returns ``fin`` with the new mirrors marked finished (they leave the
+    iteration; their factors are kept like any finished position's, for
+    the left-vector loop, whose result for them is replaced by the mirror's)
+    and records them in ``mirror``.
+    """
+    pos = {int(g): k for k, g in enumerate(active)}
+    fin = fin.copy()
+    for i, j in pairs:
+        if i not in pos or j not in pos:
+            continue
+        pi, pj = pos[i], pos[j]
+        if fin[pi] or fin[pj] or not (ok[pi] and ok[pj]) or (ritz is not None and (ritz[pi] or ritz[pj])):
+            continue
+        # half the folded distance to its own conjugate: to the real axis or the strip edge
+        line = [abs(2.0 * lam[g].imag - omega * np.round(2.0 * lam[g].imag / omega)) / 2.0 for g in (i, j)]
+        if line[0] > PAIR_SPLIT * a[pi] and line[1] > PAIR_SPLIT * a[pj]:
+            mirror[j] = i
+            fin[pj] = True
+    return fin
 
 
 def _gather(f, idx):
@@ -633,7 +673,7 @@ def _take_ritz(c, p, B, Zq, theta, cvec, g, K, n, k, N, active, lam_old, lam, y0
     return True
 
 
-def _solve_structured(chain: Chain, N: int, lam, Q, tol, clusters) -> StructuredSolution:
+def _solve_structured(chain: Chain, N: int, lam, Q, tol, clusters, pairs=()) -> StructuredSolution:
     omega = chain.omega
     m = lam.size
     y0, ys = _split(Q, N)
@@ -651,6 +691,7 @@ def _solve_structured(chain: Chain, N: int, lam, Q, tol, clusters) -> Structured
         fin_f[key] = arr
     it = 0
     active = np.arange(m)
+    mirror = {}  # position -> the position it mirrors (split pairs)
     while active.size and it < MAX_ITERATIONS:
         it += 1
         la, a0, a_s = lam[active], y0[active], ys[:, :, active]
@@ -695,6 +736,8 @@ def _solve_structured(chain: Chain, N: int, lam, Q, tol, clusters) -> Structured
         # replacement as e_{k-1}, the driveline warm-started at f0 = 1.5
         # stopped with an exponent 1.3e-11 off and a bound of 7e-12)
         last[active] = a if ritz is None else np.where(ritz, np.inf, a)
+        if pairs and it == 1:
+            fin = _split_pairs(pairs, active, fin, ok, ritz, a, lam, omega, mirror)
         keep = fin if it < MAX_ITERATIONS else np.ones_like(fin)  # the last round keeps them all
         idx = active[keep]
         fin_f["S"][idx] = f["S"][keep]
@@ -702,6 +745,11 @@ def _solve_structured(chain: Chain, N: int, lam, Q, tol, clusters) -> Structured
             fin_f[key][:, :, idx] = f[key][:, :, keep]
         done[active[fin & ok]] = True
         active = active[~fin]
+    for j, i in mirror.items():
+        # the mirror's Newton run stopped after one step; its eigenpair is its partner's conjugate
+        lam[j], y0[j] = np.conj(lam[i]), np.conj(y0[i])
+        ys[:, 0, j], ys[:, 1, j] = np.conj(ys[:, 1, i]), np.conj(ys[:, 0, i])
+        done[j], remainder[j] = done[i], remainder[i]
     # left eigenvectors: inverse iteration on T^H with the factors of each
     # exponent's last step.  lam has moved by that step since (at most about
     # sqrt(REMAINDER_FRACTION tol) when the stop was predicted), so each
@@ -714,6 +762,9 @@ def _solve_structured(chain: Chain, N: int, lam, Q, tol, clusters) -> Structured
         c0, cs = chain.solve_adjoint(fin_f, c0, cs)
         nz = np.sqrt(np.sum(np.abs(c0) ** 2, axis=-1) + np.sum(np.abs(cs) ** 2, axis=(0, 1, 3)))
         c0, cs = c0 / nz[:, None], cs / nz[None, None, :, None]
+    for j, i in mirror.items():
+        c0[j] = np.conj(c0[i])
+        cs[:, 0, j], cs[:, 1, j] = np.conj(cs[:, 1, i]), np.conj(cs[:, 0, i])
     z0, zs = c0, cs
     Q, Z = _join(y0, ys, N), _join(z0, zs, N)
     V, W = _first_order_vectors(chain, N, lam, Q, Z)

@@ -315,3 +315,20 @@ def test_sparse_newton_method_must_be_newton_or_block():
     Q0[1, 0, 0] = 1.0
     with pytest.raises(ValueError, match="method"):
         chain.newton(1, [1j], Q0, method="ritz")
+
+
+def test_cold_start_pairs_every_conjugate_outside_the_band(rotor52):
+    # The dense N = 1 classes that start the sparse path, taken in the
+    # symmetric centroid window: every start off the self-conjugate band has
+    # its exact mirror among them, so the structured solver refines one of
+    # each such pair (before, the window rule's largest-gap window gave 99 of
+    # 104 starts without a mirror at 52 DOF, and nearly all were refined).
+    import hill.solver as solver
+
+    _, s, _, _ = rotor52
+    lam, Q = solver._dense_classes(s, 1)
+    solve, partner = solver._conjugate_plan(lam, s.omega)
+    im = np.mod(lam.imag + 0.5 * s.omega, s.omega) - 0.5 * s.omega
+    band = solver.SELF_CONJUGATE_BAND * s.omega
+    near = (np.abs(im) < band) | (0.5 * s.omega - np.abs(im) < band)
+    assert solve.size == (lam.size + near.sum()) // 2 and partner.size == lam.size - solve.size

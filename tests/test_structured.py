@@ -20,6 +20,8 @@ from hill.hill_matrix import hill_spectrum
 from hill.structured import Chain, mean_start, solve_structured
 from hill.solver import _structured_eigenpairs
 
+from hill.models import driveline_factory
+
 from .references import mathieu, random_system, wrapped_error
 
 
@@ -333,3 +335,31 @@ def test_structured_agrees_with_dense_on_a_random_suite():
         prev = a if a.converged else None
         assert wrapped_error(a.exponents, d.exponents, s.omega) <= 2 * (a.error_estimate + d.error_estimate) + 1e-12, f0
         assert a.stable == d.stable or abs(a.growth_rate) <= a.error_estimate + d.error_estimate, f0
+
+
+def test_conjugate_pair_near_the_real_axis_is_split_after_one_newton_step(monkeypatch):
+    # The driveline at f0 = 0.505 (3 deg offset), warm from f0 = 0.5045: the
+    # first bending modes fold to within 0.01 omega of the real axis, inside
+    # the self-conjugate band, so both members of each pair are solved; their
+    # first Newton steps (about 1e-3 of their distance to the axis) show they
+    # stay complex, and the second members become mirrors.  The result must be
+    # the same eigenpairs within the two results' own error estimates, for
+    # fewer factorised exponents, and agree with the time domain.
+    import hill.structured as structured
+
+    fac = driveline_factory(c_d=0.004)
+    prev = hill.analyze(fac(0.505 * 0.999, 3.0), tol=1e-8)
+    s = fac(0.505, 3.0)
+    work = []
+    factor = structured.Chain.factor
+    monkeypatch.setattr(structured.Chain, "factor", lambda self, lam, N: (work.append(lam.size), factor(self, lam, N))[1])
+    split = hill.analyze(s, tol=1e-8, guess=prev)
+    with_split = sum(work)
+    work.clear()
+    monkeypatch.setattr(structured, "PAIR_SPLIT", np.inf)
+    whole = hill.analyze(s, tol=1e-8, guess=prev)
+    assert split.info["eigensolvers"] == whole.info["eigensolvers"] == ["structured"]
+    assert with_split < sum(work)
+    assert wrapped_error(split.exponents, whole.exponents, s.omega) <= split.error_estimate + whole.error_estimate
+    ref = floquet_ref.analyze(s)
+    assert wrapped_error(split.exponents, ref.exponents, s.omega) <= split.error_estimate + ref.error_estimate
