@@ -111,11 +111,7 @@ MIN_RUNS_PER_THREAD = 8
 #: serially, it took 57 LUs against 100 but 0.68-0.77 s against 0.12-0.16 s,
 #: 0.56-0.64 s of it in the subspace steps, which need every member's
 #: 2N + 1 harmonic copies (they lie omega apart, nearer the shift than the
-#: other members) and as many steps again for the left vectors.  At 200
-#: coordinates its error on a slow, ill-conditioned pair exceeded the
-#: estimate (6.0e-10 against 5.6e-10), most likely as a Ritz value settles
-#: at the rounding of the projected matrices, set by the largest entries of
-#: T, which the geometric tail of its moves does not see.  Experimental.
+#: other members) and as many steps again for the left vectors.
 METHOD = "newton"
 
 #: Block method: at most this many starts share one shift.
@@ -144,7 +140,7 @@ BLOCK_ITERATIONS = 4
 #: of the members' unit left vectors in a step below which they stop.  The
 #: Ritz values settle long before the left vectors: after 4 steps the
 #: conditions differed from the per-exponent Newton's by up to 24% at 52
-#: coordinates, N = 3, after up to 10 by 3e-5.
+#: coordinates, N = 3.
 BLOCK_LEFT_ITERATIONS = 10
 BLOCK_LEFT_TURN = 1e-10
 
@@ -553,10 +549,9 @@ class SparseChain:
         # left vectors: the same iteration on the adjoint, each column's step
         # taken at the right Ritz value nearest its own (the accurate ones),
         # from a fixed random block (from the conjugate right Ritz vectors the
-        # conditions |z^H T' y| / (|z| |T' y|) after 4 steps were wrong by up
-        # to their whole size at 52 coordinates, from the random block by up
-        # to 24%), until the members' left vectors turn by less than
-        # BLOCK_LEFT_TURN in a step
+        # conditions |z^H T' y| / (|z| |T' y|) after 4 steps were all wrong
+        # at 52 coordinates), until the members' left vectors turn by less
+        # than BLOCK_LEFT_TURN in a step
         rng = np.random.default_rng(0)
         Zb, thz = rng.standard_normal(X.shape) + 0j, theta.copy()
         Z = None
