@@ -15,21 +15,8 @@ of one ``hill.analyze`` call at tol 1e-8; read the ratios of one run (a
 printed too, less affected by other load: the sparse path is single-threaded
 apart from its dense start, the dense path uses both cores).  Run:
 
-    .venv/bin/python benchmarks/bench_large.py            # the tables
+    .venv/bin/python benchmarks/bench_large.py            # the table
     .venv/bin/python benchmarks/bench_large.py --quick    # without the dense 200-DOF case
-    .venv/bin/python benchmarks/bench_large.py --block    # only the block method against Newton
-
-The second table puts the sparse path's block method
-(``hill.structured_sparse.SparseChain.block_newton``: one LU per group of
-nearby starts, shift-and-invert subspace steps with Rayleigh-Ritz) against
-its default per-exponent Newton runs, at 52, 100 and 200 DOF, in the same
-run: "block" with the module's settings (groups across the strip, every
-member's harmonic copies in the basis), "block, tight" with groups only of
-starts much nearer each other than omega (``BLOCK_MAX_RATE = 0.1``,
-``BLOCK_COLUMNS = 2``).  LUs counts the sparse factorisations of the
-truncated Hill matrix in the whole analysis (not the ``n x n`` ones of the
-truncation corrections); "grouped" the starts refined by their group's factors alone (and,
-after the slash, those that needed their own Newton run after all).
 """
 
 from __future__ import annotations
@@ -40,7 +27,6 @@ import sys
 import time
 
 ELEMENTS = (4, 12, 24, 49)
-BLOCK_ELEMENTS = (12, 24, 49)
 TOL = 1e-8
 SPEED = 2.0
 SELECT = ("least_damped", 20)
@@ -61,31 +47,10 @@ def _case(kind: str, n_elements: int) -> dict:
     import hill
     from hill.models import Bearing, Disk, Rotor
 
-    import hill.structured_sparse as SS
-
-    chains, lus = [], [0]
-    splu = SS.splu
-
-    def counted(A, *args, **kwargs):  # the sparse LUs of the Hill matrix (not the n x n ones of the corrections)
-        lus[0] += A.shape[0] > 2 * rotor.n
-        return splu(A, *args, **kwargs)
-
-    SS.splu = counted
-    newton = SS.SparseChain.newton
-
-    def recorded(self, *args, **kwargs):
-        chains.append(self)
-        return newton(self, *args, **kwargs)
-
-    SS.SparseChain.newton = recorded
-    if kind.startswith("block"):
-        SS.METHOD = "block"
-    if kind == "block-tight":
-        SS.BLOCK_MAX_RATE, SS.BLOCK_COLUMNS = 0.1, 2
     rotor = Rotor.uniform(n_elements, 1.0, 1.0, 1.0, asymmetry=0.1, disks=[Disk(n_elements // 2, 1.0, 0.02, 0.04)],
                           bearings=[Bearing(0, 200.0, 0.5), Bearing(n_elements, 200.0, 0.5)])
     system = rotor.system(SPEED)
-    kwargs = {"dense": dict(solver="dense"), "select": dict(select=SELECT)}.get(kind, {})
+    kwargs = {"dense": dict(solver="dense"), "all": {}, "select": dict(select=SELECT)}[kind]
     t0, c0 = time.perf_counter(), time.process_time()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", hill.ConvergenceWarning)  # reported as "converged" below
@@ -97,10 +62,7 @@ def _case(kind: str, n_elements: int) -> dict:
     err = float(np.abs(r.multipliers[:, None] - exact[None, :]).min(axis=1).max())
     return {"kind": kind, "dof": system.n, "seconds": seconds, "cpu": cpu, "rss": rss, "count": int(r.exponents.size),
             "error": err, "estimate": r.error_estimate, "converged": r.converged, "harmonics": r.harmonics,
-            "solvers": r.info["eigensolvers"], "multipliers": [[z.real, z.imag] for z in r.multipliers],
-            "levels": r.info["timings"].get("structured", 0.0), "lus": lus[0],
-            "grouped": sum(n for c in set(chains) for what, n in c._block_stats if what == "accepted"),
-            "fallback": sum(n for c in set(chains) for what, n in c._block_stats if what == "fallback")}
+            "solvers": r.info["eigensolvers"], "multipliers": [[z.real, z.imag] for z in r.multipliers]}
 
 
 def _run(kind: str, n_elements: int) -> dict:
@@ -120,45 +82,14 @@ def _dense_agreement(a: dict, b: dict) -> float:
     return float(d[i, j].max())
 
 
-def _block_table(rows) -> None:
-    """The block method against the per-exponent Newton runs, one row per model (same run)."""
-    print("| DOF | Newton: s (cpu s) | levels s | LUs | block: s (cpu s) | levels s | LUs | grouped / own Newton | "
-          "block, tight: s | levels s | LUs | grouped | error Newton / block / tight | estimate N / b / t | "
-          "block - Newton | tight - Newton |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
-    for row in rows:
-        a, b, t = row["all"], row["block"], row["block-tight"]
-        print(f"| {a['dof']} | {a['seconds']:.2f} ({a['cpu']:.2f}) | {a['levels']:.2f} | {a['lus']} | "
-              f"{b['seconds']:.2f} ({b['cpu']:.2f}) | {b['levels']:.2f} | {b['lus']} | {b['grouped']} / {b['fallback']} | "
-              f"{t['seconds']:.2f} | {t['levels']:.2f} | {t['lus']} | {t['grouped']} | "
-              f"{a['error']:.1e} / {b['error']:.1e} / {t['error']:.1e} | "
-              f"{a['estimate']:.1e} / {b['estimate']:.1e} / {t['estimate']:.1e} | "
-              f"{_dense_agreement(b, a):.1e} | {_dense_agreement(t, a):.1e} |")
-    ok = all(r[k]["converged"] and r[k]["count"] == r["all"]["count"] for r in rows for k in ("block", "block-tight"))
-    print()
-    print(f"block runs converged with every exponent: {ok}; time ratio block / Newton at "
-          + ", ".join(f"{r['all']['dof']} DOF {r['block']['seconds'] / r['all']['seconds']:.2f} "
-                      f"(levels {r['block']['levels'] / r['all']['levels']:.2f}; tight "
-                      f"{r['block-tight']['levels'] / r['all']['levels']:.2f})" for r in rows))
-
-
 def main(argv) -> int:
     if argv[:1] == ["--case"]:
         print(json.dumps(_case(argv[1], int(argv[2]))))
         return 0
-    if "--block" in argv:
-        import os
-
-        print(f"Block method against per-exponent Newton, tol {TOL:g}; load average {os.getloadavg()[0]:.1f} "
-              f"at the start on {os.cpu_count()} cores")
-        print()
-        _block_table([{kind: _run(kind, ne) for kind in ("all", "block", "block-tight")} for ne in BLOCK_ELEMENTS])
-        return 0
     quick = "--quick" in argv
     rows = []
     for ne in ELEMENTS:
-        kinds = ("all", "select") + (("block", "block-tight") if ne in BLOCK_ELEMENTS else ())
-        row = {kind: _run(kind, ne) for kind in kinds}
+        row = {kind: _run(kind, ne) for kind in ("all", "select")}
         if not (quick and ne == ELEMENTS[-1]):
             row["dense"] = _run("dense", ne)
         rows.append(row)
@@ -200,10 +131,6 @@ def main(argv) -> int:
           f"converged={s['converged']}: "
           f"{'met' if s['seconds'] < TARGET_SELECT_SECONDS and s['converged'] else 'NOT met'}")
     print(f"  accuracy: all within {a['error']:.1e} of the exact multipliers, 20 least damped within {s['error']:.1e}")
-    print()
-    print("Block method against per-exponent Newton (same run):")
-    print()
-    _block_table([row for row in rows if "block" in row])
     return 0
 
 
