@@ -33,11 +33,11 @@ import scipy.sparse as sp
 from scipy.sparse.linalg import splu
 
 from .structured import (LEFT_STEPS, MAX_ITERATIONS, QUADRATIC_RATIO, REMAINDER_FRACTION, STEP_EPS_FACTOR,
-                         StructuredSolution, _first_order_vectors, _greedy_match, fit_harmonics)
-from ._threads import blas_thread_limit, blas_threads_for
+                         StructuredSolution, _first_order_vectors, fit_harmonics)
+from ._threads import blas_thread_limit
 from .system import PeriodicSystem
 
-__all__ = ["SparseChain", "SPARSE_MAX_DENSITY", "METHOD"]
+__all__ = ["SparseChain", "SPARSE_MAX_DENSITY"]
 
 #: Column ordering of the sparse LU.  The coordinate-major Hill matrix of a
 #: chain model is already banded, so the natural order keeps the fill in the
@@ -101,50 +101,6 @@ FROZEN_MAX_SHIFT = 1e-6
 MIN_RUNS_PER_THREAD = 8
 
 
-#: How :meth:`SparseChain.newton` refines the starts: ``"newton"``, one
-#: Newton run with its own sparse LU per step for each exponent, or
-#: ``"block"``, :meth:`SparseChain.block_newton` (one LU per group of nearby
-#: starts, shift-and-invert subspace iteration and Rayleigh-Ritz, then the
-#: per-exponent stop rule).  The block method lost in time at equal
-#: accuracy on the chain rotors of benchmarks/bench_large.py (docs/rotors.md,
-#: "Large models"): at 52 coordinates, N = 3, from the same 99 starts and
-#: serially, it took 57 LUs against 100 but 0.68-0.77 s against 0.12-0.16 s,
-#: 0.56-0.64 s of it in the subspace steps, which need every member's
-#: 2N + 1 harmonic copies (they lie omega apart, nearer the shift than the
-#: other members) and as many steps again for the left vectors.
-METHOD = "newton"
-
-#: Block method: at most this many starts share one shift.
-BLOCK_GROUP_SIZE = 4
-
-#: Block method: starts share a shift ``sigma`` (their centre) only while
-#: every eigenvalue outside the group's subspace (other starts and their
-#: copies ``lam + i s omega``, the members' copies the basis does not hold)
-#: is farther from ``sigma`` than the farthest member over this ratio: the
-#: subspace iteration's contraction per step is about that ratio.
-BLOCK_MAX_RATE = 0.3
-
-#: Block method: basis columns per member at most (its vector and copies;
-#: None: no limit).  A shift-and-invert step costs a sparse solve per column,
-#: and a LU about 20-35 solves (200 coordinates, N = 3); a group of ``g``
-#: saves ``g - 1`` LUs.  With 2 (and BLOCK_MAX_RATE 0.1) only starts much
-#: nearer each other than omega group: 5 pairs of 99 starts at 52
-#: coordinates, N = 3, in 0.16 s against the per-exponent Newton's 0.12 s.
-BLOCK_COLUMNS = None
-
-#: Block method: subspace steps at most for the right vectors; a member
-#: still unsettled then takes its own Newton run (none at 52 coordinates).
-BLOCK_ITERATIONS = 4
-
-#: Block method: left-vector steps at most, and the turn ``1 - |z_old^H z|``
-#: of the members' unit left vectors in a step below which they stop.  The
-#: Ritz values settle long before the left vectors: after 4 steps the
-#: conditions differed from the per-exponent Newton's by up to 24% at 52
-#: coordinates, N = 3.
-BLOCK_LEFT_ITERATIONS = 10
-BLOCK_LEFT_TURN = 1e-10
-
-
 def _newton_threads(m: int) -> int:
     """Threads for ``m`` independent Newton runs: BLAS's current thread limit, at most one per 8 runs."""
     return max(1, min(blas_thread_limit(), os.cpu_count() or 1, m // MIN_RUNS_PER_THREAD))
@@ -174,9 +130,6 @@ class SparseChain:
         #: coefficient X_h as sparse matrices, h = -1, 0, 1
         self._coef = {name: [sp.csr_matrix(X) for X in system.fourier(name, 1)] for name in ("M", "C", "K")}
         self._levels: dict = {}
-        #: what :meth:`block_newton` did with each start ("single", "accepted"
-        #: by the group's factors, or "fallback" to its own Newton run)
-        self._block_stats: list = []
 
     @staticmethod
     def density(system: PeriodicSystem) -> float:
@@ -239,7 +192,7 @@ class SparseChain:
         return np.transpose(x.reshape(self.n, 2 * N + 1, -1), (1, 0, 2))
 
     # ------------------------------------------------------------ Newton
-    def newton(self, N: int, lam0, Q0, tol: float = 0.0, method: str | None = None) -> StructuredSolution:
+    def newton(self, N: int, lam0, Q0, tol: float = 0.0) -> StructuredSolution:
         """Refine eigenpairs of the truncation ``N`` from starts, one sparse LU per step.
 
         Same contract as :func:`hill.structured.solve_structured`.
@@ -254,22 +207,19 @@ class SparseChain:
             Start eigenvectors of any truncation ``N0``.
         tol : float, optional
             Accuracy wanted (see :func:`hill.structured.solve_structured`).
-        method : {"newton", "block"}, optional
-            Per-exponent Newton runs, or :meth:`block_newton`; default
-            :data:`METHOD`.
 
         Returns
         -------
         StructuredSolution
         """
-        method = METHOD if method is None else method
-        if method == "block":
-            return self.block_newton(N, lam0, Q0, tol)
-        if method != "newton":
-            raise ValueError(f"method must be 'newton' or 'block', not {method!r}")
         lam0 = np.array(lam0, dtype=complex)
         Y = self._to_internal(fit_harmonics(np.asarray(Q0, complex), N))
         m = lam0.size
+        lam = lam0.copy()
+        Z = np.zeros_like(Y)
+        done = np.zeros(m, dtype=bool)
+        remainder = np.zeros(m)
+        iterations = 0
         eps = np.finfo(float).eps
         self._pencil(N)  # built once, before the threads read it
 
@@ -283,17 +233,6 @@ class SparseChain:
                 runs = list(pool.map(run, range(m)))
         else:
             runs = [run(j) for j in range(m)]
-        return self._solution(N, Y, runs)
-
-    def _solution(self, N, Y, runs):
-        """The :class:`StructuredSolution` of per-exponent results ``(lam, y, z, ok, remainder, steps)``."""
-        m = len(runs)
-        lam = np.zeros(m, dtype=complex)
-        Y = Y.copy()
-        Z = np.zeros_like(Y)
-        done = np.zeros(m, dtype=bool)
-        remainder = np.zeros(m)
-        iterations = 0
         for j, (lam_j, y_j, z_j, done_j, rem_j, it) in enumerate(runs):
             lam[j], Y[:, j], Z[:, j], done[j], remainder[j] = lam_j, y_j, z_j, done_j, rem_j
             iterations = max(iterations, it)
@@ -301,302 +240,6 @@ class SparseChain:
         V, W = _first_order_vectors(self, N, lam, Q, Zq)
         finite = np.all(np.isfinite(V.reshape(-1, m)), axis=0) & np.all(np.isfinite(W.reshape(-1, m)), axis=0)
         return StructuredSolution(lam, V, W, Q, Zq, done & finite & np.isfinite(lam), remainder, iterations)
-
-    # ------------------------------------------------------------ block method
-    def block_newton(self, N: int, lam0, Q0, tol: float = 0.0) -> StructuredSolution:
-        """Refine eigenpairs with one sparse LU per group of nearby starts.
-
-        Same contract as :meth:`newton`.  Starts are grouped by proximity
-        (:meth:`_groups`); a group's members share the factors of
-        ``T(sigma)``, ``sigma`` their centre, for a subspace shift-and-invert
-        iteration on the first-order linearisation (``y <- T(sigma)^-1
-        T'((sigma + theta) / 2) y`` for a Ritz pair ``(theta, y)``) over the
-        members' vectors and their harmonic copies (``y'_k = y_{k+s}``, the
-        copies ``lam + i s omega`` that lie near every class), with
-        Rayleigh-Ritz of the quadratic problem projected on the orthonormal
-        basis after each step.  Each member takes the Ritz pair nearest its
-        start (centroid and value); the pair is accepted by the frozen-step
-        rule of :meth:`_frozen_step` with the group's factors, else refined
-        by the per-exponent Newton run.  Left vectors come from the same
-        iteration with the adjoint factors and Rayleigh-Ritz of the adjoint
-        problem.  Starts without a close enough neighbour take the
-        per-exponent Newton run.
-        """
-        lam0 = np.array(lam0, dtype=complex)
-        Y = self._to_internal(fit_harmonics(np.asarray(Q0, complex), N))
-        m = lam0.size
-        eps = np.finfo(float).eps
-        self._pencil(N)
-        self._coefficients(N)  # built once, before the threads read them
-        groups = self._groups(N, lam0)
-
-        def run(group):
-            g, cols = group
-            with np.errstate(all="ignore"):
-                if len(g) > 1:
-                    out = self._group(N, lam0[g], Y[:, g], cols, tol, eps)
-                    if out is not None:
-                        return out
-                    self._block_stats.append(("fallback", len(g)))
-                else:
-                    self._block_stats.append(("single", 1))
-                return [self._one(N, lam0[j], Y[:, j], tol, eps) for j in g]
-
-        threads = _newton_threads(m)
-        # the subspace steps' dense work (QR, Rayleigh-Ritz) is small: one
-        # BLAS thread each, the runs on the threads
-        with blas_threads_for(0):
-            if threads > 1:
-                with ThreadPoolExecutor(threads) as pool:
-                    results = list(pool.map(run, groups))
-            else:
-                results = [run(g) for g in groups]
-        runs = [None] * m
-        for (g, _), res in zip(groups, results):
-            for j, r in zip(g, res):
-                runs[j] = r
-        return self._solution(N, Y, runs)
-
-    def _coefficients(self, N):
-        """Sparse ``C0, C1, C2`` of the truncation ``N`` and their conjugate transposes."""
-        key = ("coef", N)
-        if key not in self._levels:
-            indices, indptr, data, shape = self._pencil(N)
-            C = [sp.csc_matrix((d, indices, indptr), shape=shape) for d in data]
-            self._levels[key] = (C, [X.conj().T.tocsr() for X in C])
-        return self._levels[key]
-
-    def _groups(self, N, lam0):
-        """Starts that share a shift, with the copies their subspace needs.
-
-        Consecutive starts in frequency, at most :data:`BLOCK_GROUP_SIZE`,
-        form a group when every copy ``lam + i s omega`` (``|s| <= N``) of
-        another start is farther from their centre ``sigma`` than
-        ``R = radius / BLOCK_MAX_RATE`` (``radius`` the largest distance of a
-        member from ``sigma``), and the members' own copies within ``R`` (the
-        subspace holds them) number at most ``(BLOCK_COLUMNS - 1)`` per
-        member.  Returns ``(members, columns)`` with ``columns`` the pairs
-        ``(member position, s)`` of the basis, members first.
-        """
-        m = lam0.size
-        if m == 0:
-            return []
-        shifts = np.arange(-N, N + 1)
-        copies = lam0[:, None] + 1j * self.omega * shifts[None, :]
-
-        def columns(idx):
-            sigma = lam0[idx].mean()
-            radius = np.abs(lam0[idx] - sigma).max()
-            R = radius / BLOCK_MAX_RATE
-            others = np.ones(m, dtype=bool)
-            others[idx] = False
-            if others.any() and np.abs(copies[others] - sigma).min() <= R:
-                return None
-            d = np.abs(copies[idx] - sigma)
-            own = [(a, int(s)) for a in range(len(idx)) for s in shifts[(d[a] <= R) & (shifts != 0)]]
-            if BLOCK_COLUMNS is not None and len(own) > (BLOCK_COLUMNS - 1) * len(idx):
-                return None
-            return [(a, 0) for a in range(len(idx))] + own
-
-        order = np.argsort(lam0.imag, kind="stable")
-        groups, cur, cols = [], [int(order[0])], None
-        for j in order[1:]:
-            cand = cur + [int(j)]
-            c = columns(cand) if len(cand) <= BLOCK_GROUP_SIZE else None
-            if c is not None:
-                cur, cols = cand, c
-            else:
-                groups.append((cur, cols or [(0, 0)]))
-                cur, cols = [int(j)], None
-        groups.append((cur, cols or [(0, 0)]))
-        return groups
-
-    def _lu(self, N, lam, eps):
-        try:
-            return splu(self._matrix(N, lam), permc_spec=PERMC_SPEC, diag_pivot_thresh=DIAG_PIVOT_THRESH)
-        except RuntimeError:  # exactly singular: lam is an eigenvalue to rounding
-            return splu(self._matrix(N, lam * (1 + eps) + eps), permc_spec=PERMC_SPEC,
-                        diag_pivot_thresh=DIAG_PIVOT_THRESH)
-
-    def _copies(self, N, Y, lam, cols):
-        """Basis columns ``(member, s)``: harmonic copies ``y'_k = y_{k+s}`` of the member's vector
-        (coordinate-major), with the values ``lam + i s omega``."""
-        K, n = 2 * N + 1, self.n
-        Yr = Y.reshape(n, K, -1)
-        X = np.zeros((n, K, len(cols)), dtype=complex)
-        theta = np.zeros(len(cols), dtype=complex)
-        for c, (a, s) in enumerate(cols):
-            if s >= 0:
-                X[:, : K - s, c] = Yr[:, s:, a]
-            else:
-                X[:, -s:, c] = Yr[:, : K + s, a]
-            theta[c] = lam[a] + 1j * self.omega * s
-        return X.reshape(n * K, len(cols)), theta
-
-    @staticmethod
-    def _basis(X):
-        """Orthonormal basis of the columns of ``X`` (rank-revealing QR), or None."""
-        from scipy.linalg import qr
-
-        if not np.all(np.isfinite(X)):
-            return None
-        Qb, R, _ = qr(X, mode="economic", pivoting=True)
-        d = np.abs(np.diag(R))
-        if d.size == 0 or d[0] == 0:
-            return None
-        return Qb[:, : int(np.sum(d > 1e-12 * d[0]))]
-
-    @staticmethod
-    def _ritz(Qb, C):
-        """Eigenpairs of ``C0 + lam C1 + lam^2 C2`` projected on the orthonormal ``Qb`` (companion form)."""
-        p = Qb.shape[1]
-        P = [Qb.conj().T @ (X @ Qb) for X in C]
-        A = np.zeros((2 * p, 2 * p), dtype=complex)
-        A[:p, p:] = np.eye(p)
-        A[p:, :p] = -P[0]
-        A[p:, p:] = -P[1]
-        A[p:] = np.linalg.solve(P[2], A[p:])
-        theta, c = np.linalg.eig(A)
-        V = Qb @ c[:p]
-        nv = np.linalg.norm(V, axis=0)
-        return theta, V / np.where(nv > 0, nv, 1.0)
-
-    def _centroid(self, N, X):
-        e = (np.abs(X) ** 2).reshape(self.n, 2 * N + 1, -1).sum(axis=0)
-        return np.arange(-N, N + 1) @ e / np.maximum(e.sum(axis=0), np.finfo(float).tiny)
-
-    def _subspace(self, N, lu, sigma, X, theta, C, lam_ref, cen_ref, adjoint=False):
-        """One shift-and-invert step on the columns ``X`` (values ``theta``), then Rayleigh-Ritz.
-
-        Returns the Ritz pairs nearest ``sigma`` (as many as the basis has
-        columns) and, for each reference ``(lam_ref, cen_ref)``, the index of
-        the Ritz pair matched to it; None on a breakdown.  ``adjoint``: the
-        same for the left vectors (``T(lam)^H z = 0``).
-        """
-        mu = 0.5 * (sigma + theta)
-        if adjoint:
-            F = C[1] @ X + (C[2] @ X) * (2 * np.conj(mu))[None, :]
-            Xn = lu.solve(np.asfortranarray(F), trans="H")
-        else:
-            F = C[1] @ X + (C[2] @ X) * (2 * mu)[None, :]
-            Xn = lu.solve(np.asfortranarray(F))
-        p = X.shape[1]
-        Qb = self._basis(Xn)
-        if Qb is None:
-            return None
-        try:
-            vals, V = self._ritz(Qb, C)
-        except np.linalg.LinAlgError:
-            return None
-        if adjoint:
-            vals = np.conj(vals)  # the adjoint's eigenvalues are conj(lam)
-        ok = np.flatnonzero(np.isfinite(vals))
-        near = ok[np.argsort(np.abs(vals[ok] - sigma), kind="stable")[: min(p, Qb.shape[1])]]
-        if near.size < lam_ref.size:
-            return None
-        vals, V = vals[near], V[:, near]
-        cost = np.abs(vals[None, :] - lam_ref[:, None]) / self.omega
-        if cen_ref is not None:
-            cost = cost + np.abs(self._centroid(N, V)[None, :] - cen_ref[:, None])
-        return vals, V, _greedy_match(cost)
-
-    def _group(self, N, lam_g, Yg, cols, tol, eps):
-        """Block refinement of one group (see :meth:`block_newton`); a list of per-member results, or None.
-
-        A member's Ritz value moves from step to step like a linear
-        iteration's: it is accepted under the rule of :meth:`_frozen_step`
-        (a move at the rounding floor, or a rate below
-        :data:`FROZEN_MAX_RATE` whose geometric tail is below
-        ``REMAINDER_FRACTION * tol``, the tail being its remainder); a member
-        that the subspace steps leave unsettled tries frozen steps with the
-        group's factors, then its own Newton run from its Ritz pair.
-        """
-        g = lam_g.size
-        C, CH = self._coefficients(N)
-        sigma = lam_g.mean()
-        lu = self._lu(N, sigma, eps)
-        Yg = Yg / np.linalg.norm(Yg, axis=0)
-        cen0 = self._centroid(N, Yg)
-        X, theta = self._copies(N, Yg, lam_g, cols)
-        lam = lam_g.copy()
-        move = last = np.full(g, np.inf)
-        settled = np.zeros(g, dtype=bool)
-        bound = np.zeros(g)
-        it = 0
-        for it in range(1, BLOCK_ITERATIONS + 1):
-            out = self._subspace(N, lu, sigma, X, theta, C, lam, cen0)
-            if out is None:
-                return None
-            theta, X, match = out
-            new = theta[match]
-            move = np.abs(new - lam)
-            lam = new
-            floor = STEP_EPS_FACTOR * eps * (np.abs(lam) + N * self.omega + 1.0)
-            with np.errstate(all="ignore"):
-                rate = move / last
-                tail = np.where(rate < 1.0, move * rate / (1.0 - rate), np.inf)
-            at_floor = move <= floor
-            geometric = np.isfinite(last) & (rate <= FROZEN_MAX_RATE) & (tail <= np.maximum(floor, REMAINDER_FRACTION * tol))
-            now = ~settled & (at_floor | geometric)
-            bound[now] = np.where(at_floor, 0.0, tail)[now]
-            settled |= now
-            # the first step changes the basis (copies made by shifting
-            # harmonics): its move is no rate's measure
-            last = move if it > 1 else np.full(g, np.inf)
-            if settled.all():
-                break
-        Y = X[:, match]
-        # left vectors: the same iteration on the adjoint, each column's step
-        # taken at the right Ritz value nearest its own (the accurate ones),
-        # from a fixed random block (from the conjugate right Ritz vectors the
-        # conditions |z^H T' y| / (|z| |T' y|) after 4 steps were all wrong
-        # at 52 coordinates), until the members' left vectors turn by less
-        # than BLOCK_LEFT_TURN in a step
-        rng = np.random.default_rng(0)
-        Zb, thz = rng.standard_normal(X.shape) + 0j, theta.copy()
-        Z = None
-        for _ in range(BLOCK_LEFT_ITERATIONS):
-            out = self._subspace(N, lu, sigma, Zb, thz, CH, lam, None, adjoint=True)
-            if out is None:
-                return None
-            vals, Zb, zmatch = out
-            Zn = Zb[:, zmatch] / np.linalg.norm(Zb[:, zmatch], axis=0)
-            turn = 1.0 - np.abs(np.sum(Z.conj() * Zn, axis=0)) if Z is not None else np.inf
-            Z = Zn
-            if np.all(turn <= BLOCK_LEFT_TURN):
-                break
-            thz = theta[np.argmin(np.abs(vals[:, None] - theta[None, :]), axis=1)]
-        results = []
-        for j in range(g):
-            # frozen steps only for members the subspace steps left
-            # unsettled: tried on all, as a polish, they moved a settled
-            # member of the slow pair at 52 coordinates (|lam| = 5, 0.03 from
-            # its partner) by 6.5e-10 and accepted it with a remainder of
-            # 1e-14, where the per-exponent Newton agreed with the Ritz value
-            # to 5e-12: the one-sided correction of a frozen step is biased
-            # when another eigenvalue is as near the shift
-            lam_j, y = lam[j], Y[:, j]
-            steps = 0
-            if not settled[j]:
-                floor = STEP_EPS_FACTOR * eps * (abs(lam_j) + N * self.omega + 1.0)
-                a = max(move[j], floor)
-                for steps in range(1, 3):
-                    frozen = self._frozen_step(N, lu, lam_j, y, a, floor, tol)
-                    if frozen is None:
-                        break
-                    lam_f, y_f, a, b = frozen
-                    if b is not None:
-                        lam_j, y, bound[j], settled[j] = lam_f, y_f, b, True
-                        break
-            if not settled[j]:
-                # its own Newton run from the Ritz pair, left vector included
-                results.append(self._one(N, lam[j], Y[:, j], tol, eps))
-                self._block_stats.append(("fallback", 1))
-                continue
-            z = Z[:, j]
-            results.append((lam_j, y, z, bool(np.isfinite(lam_j)), bound[j], it + steps))
-            self._block_stats.append(("accepted", 1))
-        return results
 
     def _one(self, N, lam, y, tol, eps):
         y = y / np.linalg.norm(y)
