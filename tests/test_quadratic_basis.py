@@ -82,3 +82,43 @@ def test_basis_is_kept_per_parameter_set():
     key = lambda m: tuple(getattr(m, f) for f in ("eps", "xi_v", "eps_shear", "nu", "mu", "c_d"))
     assert key(a) == key(b) and _group_basis(key(a)) is _group_basis(key(b))
     assert _group_basis(key(a)) is not None
+
+
+def _transcribed_system(model, f0, monkeypatch):
+    """``model.system(f0)`` built from the transcribed brackets alone (no basis)."""
+    import hill.models.driveline as dl
+
+    with monkeypatch.context() as m:
+        m.setattr(dl, "_system_basis", lambda key: None)
+        m.setattr(dl, "_group_basis", lambda key: None)
+        return model.replace().system(f0)  # a fresh model: its cached groups are rebuilt
+
+
+def test_system_from_the_folded_basis_is_the_transcription(monkeypatch):
+    """``Driveline.system`` sums the nine coefficient groups in one product of the
+    basis folded by power; it must give the transcription's coefficients to rounding
+    (the same bound as the basis itself: a sum of some thirty terms)."""
+    rng = np.random.default_rng(7)
+    for model in _models(11, 40):
+        f0 = rng.uniform(0.05, 4.0)
+        try:
+            fast = model.system(f0)
+        except ValueError:
+            # M(t) nearly singular (angles of 0.2 rad at the full torque): refused by both
+            with pytest.raises(ValueError, match="M\\(t\\)"):
+                _transcribed_system(model, f0, monkeypatch)
+            continue
+        exact = _transcribed_system(model, f0, monkeypatch)
+        for name in "MCK":
+            a, b = fast.coefficients[name], exact.coefficients[name]
+            assert a.shape == b.shape
+            assert np.max(np.abs(a - b)) <= ROUNDING * max(1.0, np.max(np.abs(b))), name
+
+
+@pytest.mark.parametrize("gamma_sign", [-1.0, 1.0])
+def test_folded_system_keeps_the_transcription_zeros(gamma_sign, monkeypatch):
+    d = np.radians(6.0)
+    model = Driveline(c_d=0.01, delta=d, gamma=gamma_sign * d, tau=0.5 * Driveline().tau_max)
+    fast, exact = model.system(1.3), _transcribed_system(model, 1.3, monkeypatch)
+    for name in "MCK":
+        assert np.array_equal(fast.coefficients[name] == 0.0, exact.coefficients[name] == 0.0), name

@@ -413,6 +413,32 @@ def _group_basis(key: tuple):
     return quadratic_basis(evaluate, 3)
 
 
+#: The coefficient groups of :meth:`Driveline.system`, in the order of its
+#: work array: M, C, K, each as its mean, cosine and sine part.
+_SYSTEM_GROUPS = tuple((coef, part) for coef in ("M", "C", "K") for part in (0, "c", "s"))
+
+
+@functools.lru_cache(maxsize=32)
+def _system_basis(key: tuple):
+    """:func:`_group_basis` folded for :meth:`Driveline.system`, or None where there is no basis.
+
+    The basis gives every coefficient group as ``sum_p f0^p A_p(x)``, each
+    ``A_p`` linear in the monomials ``m(x)`` of the angles and windup.  Stacked
+    by power, the nine groups (``_SYSTEM_GROUPS``) are one product
+    ``[f0^p m(x)]_p @ B``: ``powers`` (P,) and ``B`` (P * len(m), 9 * 81).
+    """
+    basis = _group_basis(key)
+    if basis is None or any(shape != (N_DOF, N_DOF) for shape in basis.shapes):
+        return None
+    powers = sorted({power for (_, _, power) in basis.keys})
+    size = N_DOF * N_DOF
+    B = np.zeros((len(powers), basis.coef.shape[0], len(_SYSTEM_GROUPS) * size))
+    for (coef, part, power), a, b in zip(basis.keys, basis._offsets[:-1], basis._offsets[1:]):
+        g = _SYSTEM_GROUPS.index((coef, part))
+        B[powers.index(power), :, g * size:(g + 1) * size] += basis.coef[:, a:b]
+    return basis, np.array(powers, dtype=float), B.reshape(-1, B.shape[2])
+
+
 @dataclass(frozen=True)
 class Driveline:
     """Parameters of the segmented driveline (ND, Eq. 19-22), with its model.
@@ -798,6 +824,9 @@ class Driveline:
             singular, which only happens far outside the validity range).
         """
         f0 = _check_f0(f0)
+        folded = _system_basis(tuple(getattr(self, name) for name in _BASIS_FIELDS))
+        if folded is not None:
+            return self._system_folded(f0, *folded)
         coef = {}
         try:
             with np.errstate(over="raise", invalid="raise"):
@@ -812,6 +841,23 @@ class Driveline:
         except (OverflowError, FloatingPointError):
             raise ValueError(f"f0 = {f0!r} is too large: the driveline's coefficients overflow") from None
         return PeriodicSystem._from_exponential(omega, coef)
+
+    def _system_folded(self, f0: float, basis, powers, B) -> PeriodicSystem:
+        """:meth:`system` from the folded basis: all nine groups in one product (0.07 -> 0.02 ms)."""
+        mono = basis.monomials((self.delta + self.gamma, self.delta - self.gamma, self.phi_s))
+        with np.errstate(over="ignore", invalid="ignore"):
+            R = (np.outer(f0**powers, mono).ravel() @ B).reshape(3, 3, N_DOF, N_DOF)
+            omega = 2.0 * f0
+        if not (np.all(np.isfinite(R)) and math.isfinite(omega)):
+            raise ValueError(f"f0 = {f0!r} is too large: the driveline's coefficients overflow")
+        # X(t) = X0 + Xc cos + Xs sin: harmonics +-1 are (Xc -+ i Xs) / 2
+        X = np.empty((3, 3, N_DOF, N_DOF), complex)
+        X[:, 1] = R[:, 0]
+        X[:, 2].real = X[:, 0].real = 0.5 * R[:, 1]
+        half_s = 0.5 * R[:, 2]
+        X[:, 2].imag, X[:, 0].imag = -half_s, half_s
+        omega = PeriodicSystem._check_omega(omega)
+        return PeriodicSystem._from_exponential(omega, {"M": X[0], "C": X[1], "K": X[2]})
 
     def nominal_matrices(self, f0: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Mass, damping and stiffness of the nominal system, Eq. 18a.
