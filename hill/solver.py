@@ -326,11 +326,11 @@ def _dense_classes(system: PeriodicSystem, N: int, timings=None):
     nq = system.n if system.order == 2 else system.state_dim
     lam, Q = spec.eigenvalues[sel.index], np.ascontiguousarray(spec.eigenvectors[:, :nq, sel.index])
     if system.is_real:
-        lam, Q = _symmetric_window(lam, Q, spec.eigenvectors[:, :, sel.index], system)
+        lam, Q = _symmetric_window(lam, Q, sel.centroid[sel.index], system.omega)
     return lam, Q
 
 
-def _symmetric_window(lam, Q, V, system: PeriodicSystem):
+def _symmetric_window(lam, Q, centroid, omega: float):
     """A real system's classes as the copies whose centroids lie in ``[-1/2, 1/2)``.
 
     The window rule places its unit window in the largest gap of all
@@ -343,14 +343,13 @@ def _symmetric_window(lam, Q, V, system: PeriodicSystem):
     added on each side so that no block is dropped.
     """
     N = (Q.shape[0] - 1) // 2
-    centroid = harmonic_energy(V, system.n).sum(axis=2) @ np.arange(-N, N + 1)
     m = np.floor(centroid + 0.5).astype(int)
     if not m.any():
         return lam, Q
     reach = int(np.abs(m).max())
     Qp = fit_harmonics(Q, N + reach)
     out = np.stack([shifted_copy(Qp[:, :, j], int(m[j])) for j in range(lam.size)], axis=2)
-    return lam + 1j * system.omega * m, out
+    return lam + 1j * omega * m, out
 
 
 def _selected_classes(system: PeriodicSystem, chain: SparseChain, select, pick, timings=None):
@@ -751,22 +750,34 @@ def _conjugate_plan(lam0, omega):
     near = (np.abs(im) < SELF_CONJUGATE_BAND * omega) | (0.5 * omega - np.abs(im) < SELF_CONJUGATE_BAND * omega)
     # each upper start's nearest conjugate: a partner when it is the mirror
     # to rounding, lies below the axis, is not near, and no other start claims it
-    upper = np.flatnonzero(~near & (lam0.imag > 0))
-    d = np.abs(lam0[None, :] - lam0[upper].conj()[:, None])
-    j = np.argmin(d, axis=1)
-    ok = (d[np.arange(upper.size), j] <= 1e-8 * (1.0 + np.abs(lam0[upper]))) & ~near[j] & (lam0[j].imag < 0)
-    if np.unique(j[ok]).size != ok.sum():  # two claim one: keep the first of each
-        seen = set()
-        for k in np.flatnonzero(ok):
-            if j[k] in seen:
-                ok[k] = False
-            seen.add(j[k])
+    pairs = _exact_mirrors(lam0, ~near)
     mirrored = np.zeros(lam0.size, dtype=bool)
-    mirrored[j[ok]] = True
+    mirrored[[j for _, j in pairs]] = True
     solve = np.flatnonzero(~mirrored)
     has = np.zeros(lam0.size, dtype=bool)
-    has[upper[ok]] = True
+    has[[i for i, _ in pairs]] = True
     return solve, np.flatnonzero(has[solve])
+
+
+def _exact_mirrors(lam, allowed) -> list:
+    """Pairs ``(i, j)``: an upper start ``i`` and its conjugate ``j``, both ``allowed``.
+
+    ``j`` is the start nearest ``conj(lam[i])`` (``i`` itself left out), a
+    partner when it is that mirror to rounding and lies below the axis; a
+    start claimed by an earlier ``i`` is not claimed again.
+    """
+    lam = np.asarray(lam)
+    upper = np.flatnonzero(allowed & (lam.imag > 0))
+    d = np.abs(lam[None, :] - lam[upper].conj()[:, None])
+    d[np.arange(upper.size), upper] = np.inf
+    j = np.argmin(d, axis=1) if lam.size else np.zeros(0, int)
+    ok = (d[np.arange(upper.size), j] <= 1e-8 * (1.0 + np.abs(lam[upper]))) & allowed[j] & (lam[j].imag < 0)
+    pairs, seen = [], set()
+    for i, jj in zip(upper[ok], j[ok]):
+        if int(jj) not in seen:
+            pairs.append((int(i), int(jj)))
+            seen.add(int(jj))
+    return pairs
 
 
 def _solved_pairs(lam) -> list:
@@ -776,16 +787,7 @@ def _solved_pairs(lam) -> list:
     axis or the strip edge); :func:`hill.structured.solve_structured` may
     split them after its first step.
     """
-    lam = np.asarray(lam)
-    out, taken = [], set()
-    for i in np.flatnonzero(lam.imag > 0):
-        d = np.abs(lam - np.conj(lam[i]))
-        d[i] = np.inf
-        j = int(np.argmin(d))
-        if d[j] <= 1e-8 * (1.0 + abs(lam[i])) and lam[j].imag < 0 and j not in taken:
-            out.append((int(i), j))
-            taken.add(j)
-    return out
+    return _exact_mirrors(lam, np.ones(np.shape(lam), dtype=bool))
 
 
 def _finish(system, N, raw, V, W, energy, centroid, gap, rule, solver, dlam=None, remainder=None, denom=None,

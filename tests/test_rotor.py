@@ -27,6 +27,8 @@ import hill
 from hill.models import (Bearing, Disk, PeriodicTerm, Rotor, ShaftElement, assemble, jeffcott,
                          periodic_support, rotating_frame_matrix, rotating_term)
 
+from .references import time_domain_equivalent
+
 #: The issue's accuracy for the exact references; every Hill run below is
 #: asked for a tenth of it, so its own error estimate leaves that margin.
 EXACT_TOL = 1e-8
@@ -150,26 +152,6 @@ def test_isotropic_element_matrices_commute_with_rotation():
 
 
 # ------------------------------------------------------------------ time domain
-def _time_domain_equivalent(system):
-    """The same multipliers, in balanced coordinates and a time unit of the fastest mode.
-
-    Floquet multipliers do not change under a constant change of coordinates
-    ``q = D q~`` or of the time unit (``t = c tau``: ``C -> c C``,
-    ``K -> c^2 K``, ``omega -> c omega``); floquet_ref's work guard measures
-    ``T |A|`` in the system's own units, which the FE model's tilts and fast
-    modes inflate.
-    """
-    from hill.solver import _balancing, _scaled
-
-    s = _scaled(system, _balancing(system))
-    M0, K0 = s.coefficients["M"][0], s.coefficients["K"][s.bandwidth_of("K")]
-    c = 1.0 / np.sqrt(np.abs(np.linalg.solve(M0, K0)).sum(axis=0).max())
-    spec = {}
-    for name, f in (("M", 1.0), ("C", c), ("K", c * c)):
-        x = s.coefficients[name] * f
-        H = (x.shape[0] - 1) // 2
-        spec[name] = {0: x[H].real, **{h: (2 * x[H + h].real, -2 * x[H + h].imag) for h in range(1, H + 1)}}
-    return hill.PeriodicSystem.from_fourier(system.omega * c, **spec)
 
 
 @pytest.mark.slow
@@ -179,7 +161,7 @@ def test_40_dof_rotor_with_periodic_support_agrees_with_time_domain():
     support = periodic_support(rot.n, [0, 1], 50.0, 2, phase=0.3)  # twice a revolution at bearing 0
     s = rot.system(8.0, periodic=[support])
     r = hill.analyze(s, tol=1e-9)
-    ref = floquet_ref.analyze(_time_domain_equivalent(s))
+    ref = floquet_ref.analyze(time_domain_equivalent(s))
     # both estimates are ~1e-10 (Hill's rounding floor is 1.2e-10 here, so it
     # is asked for 1e-9); the multipliers have modulus <= 1, so exponent
     # errors of 1e-10 over T = 0.39 are multiplier errors below 1e-10

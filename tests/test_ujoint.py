@@ -29,6 +29,7 @@ from hill.models import (Bearing, Disk, Driveline, PeriodicTerm, Rotor, UJoint, 
                          driveline_chain)
 from hill.models import driveline as transcription
 
+from .references import time_domain_equivalent
 from .test_rotor import _matched
 
 PI = math.pi
@@ -380,26 +381,6 @@ def test_papers_load_inertia_couplings_follow_from_the_block(case):
 
 
 # ------------------------------------------------------------ hinged rotors
-def _time_domain_equivalent(system):
-    """The same multipliers in balanced coordinates and a time unit of the fastest mode.
-
-    As ``tests/test_rotor.py``'s helper (floquet_ref's work guard measures
-    ``T |A|`` in the system's units, which the tilts and fast modes inflate),
-    with the mean of a time-varying mass matrix.  Floquet multipliers do not
-    change under ``q = D q~`` or ``t = c tau`` (``C -> c C``, ``K -> c^2 K``,
-    ``omega -> c omega``).
-    """
-    from hill.solver import _balancing, _scaled
-
-    s = _scaled(system, _balancing(system))
-    mean = {name: s.coefficients[name][s.bandwidth_of(name)].real for name in ("M", "K")}
-    c = 1.0 / np.sqrt(np.abs(np.linalg.solve(mean["M"], mean["K"])).sum(axis=0).max())
-    spec = {}
-    for name, f in (("M", 1.0), ("C", c), ("K", c * c)):
-        x = s.coefficients[name] * f
-        H = (x.shape[0] - 1) // 2
-        spec[name] = {0: x[H].real, **{h: (2 * x[H + h].real, -2 * x[H + h].imag) for h in range(1, H + 1)}}
-    return hill.PeriodicSystem.from_fourier(system.omega * c, **spec)
 
 
 def _frequencies(rotor, count):
@@ -475,7 +456,7 @@ def test_rotor_with_ujoint_under_torque_agrees_with_the_time_domain(speed, unsta
     K, _ = UJointChain(joint).torque_terms(0.2)
     s = rot.system(speed, periodic=[K])
     r = hill.analyze(s, tol=1e-9)
-    ref = floquet_ref.analyze(_time_domain_equivalent(s))
+    ref = floquet_ref.analyze(time_domain_equivalent(s))
     assert r.converged and ref.converged
     assert any("structured" in e for e in r.info["eigensolvers"])
     assert _matched(r.multipliers, ref.multipliers) < 1e-8
@@ -504,7 +485,7 @@ def test_rotor_with_ujoint_and_load_inertia_agrees_with_the_time_domain():
     s = rot.system(7.0, periodic=[torque, *inertia])
     assert s.bandwidth_of("M") == 2
     r = hill.analyze(s, tol=1e-8)
-    ref = floquet_ref.analyze(_time_domain_equivalent(s))
+    ref = floquet_ref.analyze(time_domain_equivalent(s))
     assert r.converged and ref.converged
     assert _matched(r.multipliers, ref.multipliers) < 1e-8
 

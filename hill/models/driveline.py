@@ -853,9 +853,7 @@ class Driveline:
         # X(t) = X0 + Xc cos + Xs sin: harmonics +-1 are (Xc -+ i Xs) / 2
         X = np.empty((3, 3, N_DOF, N_DOF), complex)
         X[:, 1] = R[:, 0]
-        X[:, 2].real = X[:, 0].real = 0.5 * R[:, 1]
-        half_s = 0.5 * R[:, 2]
-        X[:, 2].imag, X[:, 0].imag = -half_s, half_s
+        _write_real_harmonic(np.moveaxis(X, 1, 0), 1, 1, R[:, 1], R[:, 2])  # a view: harmonics first
         omega = PeriodicSystem._check_omega(omega)
         return PeriodicSystem._from_exponential(omega, {"M": X[0], "C": X[1], "K": X[2]})
 
