@@ -390,7 +390,7 @@ class _Tracer:
             if r.harmonics is not None and r.harmonics + 1 > eq.N:
                 v.data["harmonics_short"] = r.harmonics
         if out is None:
-            out = self._bracket(v)
+            out = self._bracket(eq, v)
         elif out[0] == CERTIFIED and (not out[1] <= BRACKET * float(np.linalg.norm(self.scale))
                                       or _near_real_axis(eq, v)):
             # a flat exponent (small gradient, or the Jordan block of an undamped
@@ -398,13 +398,13 @@ class _Tracer:
             # bound, and next to theta = 0 or pi (a complex pair about to meet on
             # the real axis: a branch point, where the first-order bound does not
             # hold) none at all; the bracket certifies to its half-width when it can
-            tighter = self._bracket(v)
+            tighter = self._bracket(eq, v)
             if tighter[0] != UNVERIFIED:  # certified to the bracket's width, or inside another zone
                 out = tighter
         v.data["status"] = out
         return out
 
-    def _bracket(self, v):
+    def _bracket(self, eq, v):
         n = v.J[0, :2] if v.J is not None else np.array([np.nan, np.nan])
         norm = float(np.linalg.norm(n))
         if not (math.isfinite(norm) and norm > 0):
@@ -417,11 +417,18 @@ class _Tracer:
 
         # the vertex's own verdict and the side where Re lam should have the other
         # one (from the sensitivity): one analysis when they differ, as they should
-        v0 = _verdict(self.analyse(v.w))
+        r0 = self.analyse(v.w)
+        v0 = _verdict(r0)
         up = None
         if v.sensitivity is not None and np.all(np.isfinite(v.sensitivity)):
             slope = float(np.dot(v.sensitivity * self.scale, n))
             up = 1 if slope > 0 else -1 if slope < 0 else None
+            if v0 and abs(slope) * BRACKET < STABILITY_TOL * r0.omega and _isolated(eq, v, r0):
+                # a stable vertex on the curve Re lam = 0 whose traced exponent, simple,
+                # moves by less than the verdict's threshold across the bracket: both
+                # sides are stable, and a side found unstable would be rounding, not the
+                # crossing (Fig. 9(d) at c_d = 0.2: 42 of its 543 analyses)
+                return (UNVERIFIED, math.nan)
         if v0 is not None and up is not None:
             first = up if v0 else -up
             if verdict(first) not in (None, v0):
@@ -547,6 +554,26 @@ def _verdict(r):
     if not r.converged and not abs(r.growth_rate - STABILITY_TOL * r.omega) > r.error_estimate:
         return None
     return bool(r.stable)
+
+
+def _isolated(eq, v, r) -> bool:
+    """Whether the traced exponent of analysis ``r`` at vertex ``v`` lies farther than ``PARTNER`` omega from every other.
+
+    Its first-order sensitivity then predicts how it moves over a bracket
+    (1e-7 of the unit square).  Near a Jordan block it does not: on the
+    stable side of an undamped crossing the pair sits at ``+-i c
+    sqrt(delta)``, 1e-6 to 2e-5 omega apart at the Mathieu chart's
+    vertices, with a zero gradient of ``Re lam``, and meets and splits
+    within the bracket; the exponents at Fig. 9(d)'s vertices lie 6e-3
+    omega apart or more.
+    """
+    omega = r.omega
+    d = _wrapped(r.exponents, _canonical_target(eq.kind, v.w, omega), omega)
+    if eq.kind == "complex":
+        d = np.minimum(d, _wrapped(r.exponents, np.conj(_canonical_target(eq.kind, v.w, omega)), omega))
+    k = int(np.argmin(d))
+    others = np.delete(r.exponents, k)
+    return bool(others.size == 0 or _wrapped(others, r.exponents[k], omega).min() > PARTNER * omega)
 
 
 def _near_real_axis(eq, v) -> bool:
