@@ -448,17 +448,22 @@ class PeriodicSystem:
             floor = self._mass_certified_by_mean(Mc, sv) or self._mass_certified_by_floor(Mc, sv)
             if floor:
                 return scale * floor
-        L = self.omega * float(sum(abs(k - H) * sv[k, 0] for k in range(Mc.shape[0])))
+        harmonics = np.abs(np.arange(Mc.shape[0]) - H)
+        L = self.omega * float(harmonics @ sv[:, 0])
+        L2 = self.omega ** 2 * float(harmonics ** 2 @ sv[:, 0])  # bounds |M''(t)|
         samples = max(16, MASS_SAMPLES_PER_HARMONIC * (H + 1)) if H else 1
         T = self.period
         # uniform samples, then bisection of only the intervals whose bound
         # fails: between samples a and b, h apart, sigma_min >= (s_a + s_b - L h) / 2
-        # and sigma_max <= (S_a + S_b + L h) / 2 (the two slopes-L cones meet)
+        # and sigma_max <= (S_a + S_b + L h) / 2 (the two slopes-L cones meet);
+        # an interval the second-order bound at its midpoint certifies is done
         ts = np.arange(samples + 1) * T / samples  # t = T closes the period (the same M as t = 0)
         smax, smin = self._mass_singular_values(Mc, ts)
+        done = np.zeros(samples, bool)  # interval certified by the second-order bound
+        floors = np.full(samples, np.inf)  # ... to this floor
         while True:
             h = np.diff(ts)
-            lower = 0.5 * (smin[:-1] + smin[1:] - L * h)
+            lower = np.where(done, floors, 0.5 * (smin[:-1] + smin[1:] - L * h))
             upper = float(np.max(0.5 * (smax[:-1] + smax[1:] + L * h)))
             limit = upper / MAX_MASS_CONDITION
             weak = np.flatnonzero(lower <= limit)
@@ -471,15 +476,71 @@ class PeriodicSystem:
                     f"condition not certified below {MAX_MASS_CONDITION:.0e}"
                 )
             mid = ts[weak] + 0.5 * h[weak]
-            mx, mn = self._mass_singular_values(Mc, mid)
-            ts = np.insert(ts, weak + 1, mid)
-            smax = np.insert(smax, weak + 1, mx)
-            smin = np.insert(smin, weak + 1, mn)
+            mx, mn, second = self._mass_midpoints(Mc, mid, 0.5 * h[weak], L, L2)
+            ok = second > limit
+            if ok.any():
+                done[weak[ok]], floors[weak[ok]] = True, second[ok]
+            split = weak[~ok]
+            if split.size:
+                ts = np.insert(ts, split + 1, mid[~ok])
+                smax = np.insert(smax, split + 1, mx[~ok])
+                smin = np.insert(smin, split + 1, mn[~ok])
+                done = np.insert(done, split + 1, False)
+                floors = np.insert(floors, split + 1, np.inf)
+
+    def _mass_midpoints(self, Mc: np.ndarray, ts: np.ndarray, r: np.ndarray, L: float, L2: float):
+        """Singular values of ``M(t)`` at interval midpoints ``ts``, and second-order floors over ``ts +- r``.
+
+        In the singular vectors of ``M(c)``, ``c`` a midpoint, write ``M(t)
+        = U (Sigma + F) V^H`` with the last singular value ``sigma_n``
+        split off: ``[[A, b], [c^H, d]]``.  With ``eps >= |F| = |M(t) -
+        M(c)|`` over the interval (``min(L r, |M'(c)|_F r + L2 r^2 / 2)``),
+        ``sigma_min(A) >= sigma_{n-1} - eps = a``, and the block LDU
+        factorisation gives ``sigma_min(M(t)) >= min(a, |s|) / (1 + eps /
+        a)^2`` with the Schur complement ``|s| >= sigma_n - r |u_n^H M'(c)
+        v_n| - L2 r^2 / 2 - eps^2 / a``.  At the bottom of a dip, where the
+        smallest singular value is flat, this certifies intervals of about
+        ``sqrt(sigma_n)`` where the cone bound needs ``sigma_n / L``: the
+        driveline at tau = tau_max, 8 deg (``sigma_min`` 1.7e-4), was
+        bisected into about 300 samples.  Returns ``(sigma_max,
+        sigma_min, floors)``; a floor of 0 decides nothing.
+        """
+        H = (Mc.shape[0] - 1) // 2
+        k = np.arange(-H, H + 1)
+        phase = np.exp(1j * self.omega * np.outer(ts, k))
+        D = np.tensordot(phase * (1j * self.omega * k), Mc, axes=(1, 0))  # M'(t)
+        if self._exactly_real["M"]:  # Mc is the mass scaled by a real number: real SVDs
+            Mt, D = _evaluate_many_real(Mc, self.omega, ts), D.real
+        else:
+            Mt = np.tensordot(phase, Mc, axes=(1, 0))
+        with np.errstate(all="ignore"):
+            U, sv, Vh = np.linalg.svd(Mt)
+        smax, smin = sv[:, 0], sv[:, -1]
+        with np.errstate(all="ignore"):
+            cond = smax / smin
+        bad = np.flatnonzero(~np.isfinite(cond) | (cond > MAX_MASS_CONDITION))
+        if bad.size:
+            raise ValueError(
+                f"M(t) is singular or nearly so at t = {ts[bad[0]]:.6g} "
+                f"(condition number {cond[bad[0]]:.3g} > {MAX_MASS_CONDITION:.0e})"
+            )
+        u, v = U[:, :, -1], Vh[:, -1, :].conj()
+        slope = np.abs(np.einsum("mi,mij,mj->m", u.conj(), D, v))  # d sigma_n / dt at c, to first order
+        quad = 0.5 * L2 * r ** 2
+        if Mc.shape[1] == 1:
+            return smax, smin, np.maximum(smin - r * slope - quad, 0.0)
+        eps = np.minimum(L * r, np.sqrt(np.sum(np.abs(D) ** 2, axis=(1, 2))) * r + quad)
+        with np.errstate(all="ignore"):
+            a = sv[:, -2] - eps
+            schur = smin - r * slope - quad - eps ** 2 / a
+            floor = np.minimum(a, schur) / (1 + eps / a) ** 2
+        return smax, smin, np.where((a > 0) & (schur > 0), floor, 0.0)
 
     def _mass_singular_values(self, Mc: np.ndarray, ts: np.ndarray):
         """Largest and smallest singular values of ``M(t)`` at ``ts``; raises at a sample beyond the condition limit."""
+        evaluate = _evaluate_many_real if self._exactly_real["M"] else _evaluate_many
         with np.errstate(all="ignore"):
-            sv = np.linalg.svd(_evaluate_many(Mc, self.omega, ts), compute_uv=False)
+            sv = np.linalg.svd(evaluate(Mc, self.omega, ts), compute_uv=False)
         smax, smin = sv[:, 0], sv[:, -1]
         with np.errstate(all="ignore"):
             cond = smax / smin

@@ -178,6 +178,49 @@ def test_mass_check_bisects_to_a_dip_and_refuses_a_singular_mass():
     assert det.min() < 0 < det.max()
 
 
+@pytest.mark.parametrize("n, H, real", [(1, 1, True), (3, 1, True), (4, 2, False), (9, 1, True)])
+def test_second_order_mass_floor_is_a_lower_bound_over_its_interval(n, H, real):
+    """The midpoint floors of the bisected mass check never exceed sigma_min(M(t)) on their intervals.
+
+    Masses with a dip built in (sigma_min(M(t0)) set to 1e-3 .. 1e-1, the
+    regime of the driveline at tau = tau_max), random midpoints and
+    half-widths; the reference is a dense sampling of each interval, which
+    can only overestimate the minimum, so a floor above it is a false
+    certificate.
+    """
+    from hill.system import _evaluate_many
+
+    rng = np.random.default_rng(n * 10 + H)
+    omega = 1.7
+    certified = 0
+    for trial in range(12):
+        X = rng.standard_normal((2 * H + 1, n, n)) + (0 if real else 1j * rng.standard_normal((2 * H + 1, n, n)))
+        if real:  # exponential coefficients of a real M(t): X_{-h} = conj(X_h)
+            X[:H] = np.conj(X[:H:-1])
+            X[H] = X[H].real
+        t0 = rng.uniform(0, 2 * np.pi / omega)
+        U, sv, Vh = np.linalg.svd(_evaluate_many(X, omega, np.array([t0]))[0])
+        dip = 10.0 ** rng.uniform(-3, -1)
+        # move the mean so that M(t0)'s smallest singular value is dip (real stays real)
+        X[H] = X[H] - (sv[-1] - dip) * np.outer(U[:, -1], Vh[-1])
+        if real:
+            X[H] = X[H].real
+        s = hill.PeriodicSystem.from_fourier(omega, M=np.eye(n), K=np.eye(n))  # a system to call the method on
+        object.__setattr__(s, "coefficients", {**s.coefficients, "M": X})
+        s.__dict__.pop("_exactly_real", None)
+        ts = t0 + rng.uniform(-0.3, 0.3, 6)
+        r = 10.0 ** rng.uniform(-4, -1.5, 6)
+        k = np.abs(np.arange(-H, H + 1))
+        top = np.linalg.svd(X, compute_uv=False)[:, 0]
+        L, L2 = omega * float(k @ top), omega ** 2 * float(k ** 2 @ top)
+        _, smin, floors = s._mass_midpoints(X, ts, r, L, L2)
+        for c, h, f in zip(ts, r, floors):
+            dense = np.linalg.svd(_evaluate_many(X, omega, np.linspace(c - h, c + h, 2001)), compute_uv=False)[:, -1]
+            assert f <= dense.min() * (1 + 1e-12), (f, dense.min())
+            certified += f > 0
+    assert certified > 10  # the bound decides intervals, not only refuses them
+
+
 def test_tiny_singular_mass_is_refused():
     # m (1 + cos t) with m = 2.4e-293 (found by the fuzz test): singular at
     # t = pi; the squares in a Frobenius norm underflowed, the modulation
