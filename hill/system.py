@@ -450,7 +450,7 @@ class PeriodicSystem:
                 return scale * floor
         harmonics = np.abs(np.arange(Mc.shape[0]) - H)
         L = self.omega * float(harmonics @ sv[:, 0])
-        L2 = self.omega ** 2 * float(harmonics ** 2 @ sv[:, 0])  # bounds |M''(t)|
+        L2 = self.omega * self.omega * float(harmonics ** 2 @ sv[:, 0])  # bounds |M''(t)| (inf, not an error, past 1e154)
         samples = max(16, MASS_SAMPLES_PER_HARMONIC * (H + 1)) if H else 1
         T = self.period
         # uniform samples, then bisection of only the intervals whose bound
