@@ -155,6 +155,46 @@ def test_jacobian_matches_differences_with_omega_on_an_axis():
         assert np.allclose(J[:, i], fd, rtol=0, atol=1e-6 * np.abs(J).max())
 
 
+def test_corrector_stops_on_contraction_at_the_exact_curve():
+    """The corrector's last iterate, accepted by the contraction test without a new factorisation, is on the curve.
+
+    Mathieu's a_0(q) curve (``+1`` kind), the corrector started 1e-4 to 3e-2
+    of the unit square off it at fixed a: the iterate returned must lie
+    within the corrector's tolerance (1e-10 of the unit square) of the root
+    from scipy's characteristic value (accurate to ~1e-12 here; the
+    truncation at 12 harmonics is below 1e-15 at q = 1.7), and the Jacobian of the
+    returned vertex, taken at the point its factors belong to, must be the
+    one of a vertex solved there.
+    """
+    from hill.trace.curve import correct
+
+    q = 1.7
+    eq = BoundaryEquation(MathieuFactory(), (Q_RANGE[0], A_RANGE[0]), (Q_RANGE[1] - Q_RANGE[0], A_RANGE[1] - A_RANGE[0]),
+                          "+1", 12)
+    u = (q - Q_RANGE[0]) / (Q_RANGE[1] - Q_RANGE[0])
+    root = np.array([u, (_exact("a", 0, q) - A_RANGE[0]) / (A_RANGE[1] - A_RANGE[0])])
+    rng = np.random.default_rng(3)
+    b0 = rng.standard_normal(HillOperator(eq.factory(*eq.point(root)), 12).rows) + 0j
+    v = eq.evaluate(root, (b0, b0))
+    for _ in range(3):  # null vectors at the root as bordering vectors
+        v = eq.rebordered(v, eq.borders_from(v))
+    borders = eq.borders_from(v)
+    J = eq.jacobian(eq.rebordered(v, borders))
+    accepted = 0
+    for off in (1e-4, 1e-3, 1e-2, 3e-2):
+        for stale in (1.0, 1.05, 1.3):  # a continuation step's Jacobian, from a point before
+            # at fixed a, along q (where g is not linear, unlike along a at fixed q)
+            nv, ok = correct(eq, root + np.array([off, 0.0]), J * stale, borders, np.array([0.0, 1.0]), root[1],
+                             1e-10, 8)
+            assert ok
+            assert abs(nv.w[0] - root[0]) < 1e-10, (off, stale)
+            if nv.solved_at is not None:  # accepted by the contraction test
+                accepted += 1
+                fresh = eq.evaluate(nv.solved_at, borders)
+                np.testing.assert_allclose(eq.jacobian(nv), eq.jacobian(fresh), rtol=1e-12, atol=0)
+    assert accepted >= 6  # else the contraction test was hardly exercised (10 of the 12 starts end by it)
+
+
 def test_two_dof_every_grid_crossing_traced():
     """Principal and sum-combination zones of a damped 2-DOF system: every verdict
     change between neighbours of an 81 x 13 reference grid is crossed by a traced curve."""

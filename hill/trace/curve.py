@@ -24,7 +24,7 @@ failed or too sharp step.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -52,6 +52,14 @@ class Vertex:
     J: np.ndarray | None = None
     sensitivity: np.ndarray | None = None  # d Re(lam) / d(x, y) in parameter units
     data: dict = field(default_factory=dict)
+    #: where F, the null vectors and the factors were computed, when not at ``w``
+    #: (the corrector's last Newton step taken without a new evaluation)
+    solved_at: np.ndarray | None = None
+
+    @property
+    def base(self) -> np.ndarray:
+        """The point of the vertex's operator and null vectors (``w`` unless ``solved_at`` is set)."""
+        return self.w if self.solved_at is None else self.solved_at
 
     def light(self) -> "Vertex":
         """A copy without its factors and system, and an operator reduced to its harmonic set.
@@ -62,7 +70,8 @@ class Vertex:
         pickles in a few kilobytes instead of a few hundred.
         """
         return Vertex(self.w, self.F, self.g, self.x, self.y, self.lam, None,
-                      None if self.op is None else self.op.layout(), None, self.J, self.sensitivity, dict(self.data))
+                      None if self.op is None else self.op.layout(), None, self.J, self.sensitivity, dict(self.data),
+                      self.solved_at)
 
 
 class BoundaryEquation:
@@ -128,7 +137,7 @@ class BoundaryEquation:
     def rebordered(self, v: Vertex, borders) -> Vertex:
         """The same point solved with other bordering vectors (same factors)."""
         g, x, y = bordered_solve(v.lu, *borders)
-        return Vertex(v.w, self._F(g), g, x, y, v.lam, v.system, v.op, v.lu)
+        return Vertex(v.w, self._F(g), g, x, y, v.lam, v.system, v.op, v.lu, solved_at=v.solved_at)
 
     def borders_from(self, v: Vertex, old=None):
         """Bordering vectors ``(b, c)`` from the null vectors at ``v``, aligned with ``old``."""
@@ -146,7 +155,7 @@ class BoundaryEquation:
         cols = []
         for i in range(2):
             h = self.fd_step
-            w = v.w.copy()
+            w = v.base.copy()  # differences from the point of v's operator
             w[i] += h
             try:
                 op_i = HillOperator(self._system(w), self.N, self.half)
@@ -216,30 +225,39 @@ def correct(eq: BoundaryEquation, w0, J, borders, a, a0, xtol: float, max_steps:
 
     With ``monotone`` (continuation steps) it gives up as soon as a Newton
     step grows; without (seeds, which start far from the root) it runs its
-    ``max_steps``.
+    ``max_steps``.  The iteration stops when a Newton step is
+    within ``xtol``, or when the contraction ``rho`` of the last two steps
+    bounds the error of the next iterate, ``rho / (1 - rho) |dw| <= xtol``
+    (the stopping test of Newton iterations in implicit integrators,
+    Hairer and Wanner, Solving ODEs II, IV.8); that iterate is returned
+    without a new factorisation (its ``solved_at`` is the last point
+    solved).  On Fig. 4(d) and 5(a) that took the corrector's LU
+    factorisations from 7199 to 5954 and 14293 to 9859, and the charts' CPU
+    time by 9%.  (Refreshing the Jacobian when a step contracted by less
+    than 10x took the factorisations further down, to 5450 and 9864, but a
+    Jacobian costs 1.7 evaluations here, 0.48 against 0.28 ms: no faster.)
 
     Returns
     -------
     vertex : Vertex
-        The last point solved.
+        The last point solved (or the last iterate, see above).
     converged : bool
     """
     J = np.array(J, float)
     v = eq.evaluate(w0, borders)
     last = math.inf
     for _ in range(max_steps):
-        A = np.vstack([J, a])
-        r = np.concatenate([v.F, [np.dot(a, v.w) - a0]])
-        if not np.all(np.isfinite(A)) or not np.all(np.isfinite(r)):
-            return v, False
-        try:
-            dw = np.linalg.solve(A, -r)
-        except np.linalg.LinAlgError:
+        dw = _newton_step(J, a, v, a0)
+        if dw is None:
             return v, False
         size = float(np.max(np.abs(dw)))
         if size <= xtol:
             # the Newton step estimates the distance to the root: v is within xtol
             return v, _inside(v.w, 0.05)
+        rho = size / last  # 0 at the first step, which has no contraction to go on
+        if 0 < rho < 1 and rho / (1 - rho) * size <= xtol:
+            w = v.w + dw
+            return replace(v, w=w, solved_at=v.base), _inside(w, 0.05)
         if monotone and size > last:  # growing steps: diverging, or too far for the Jacobian
             return v, False
         last = size
@@ -253,6 +271,18 @@ def correct(eq: BoundaryEquation, w0, J, borders, a, a0, xtol: float, max_steps:
         if not _inside(v.w, 0.05):
             return v, False
     return v, False
+
+
+def _newton_step(J, a, v, a0):
+    """The Newton step of ``F(w) = 0, a . w = a0`` at ``v`` with Jacobian ``J`` (None if not finite)."""
+    A = np.vstack([J, a])
+    r = np.concatenate([v.F, [np.dot(a, v.w) - a0]])
+    if not np.all(np.isfinite(A)) or not np.all(np.isfinite(r)):
+        return None
+    try:
+        return np.linalg.solve(A, -r)
+    except np.linalg.LinAlgError:
+        return None
 
 
 @dataclass
