@@ -148,12 +148,16 @@ class HillOperator:
         d = self._powers(lam, derivative) if powers is None else powers
         coef = self.coef if coef is None else coef
         K, n, H = self.blocks, self.n, self.H
-        xs = (d * x[None, :]).reshape(self.P, K, n)
+        P = self.P
+        # columns scaled by their powers, (K, P n): block j's entries p, b
+        xs = (d * x[None, :]).reshape(P, K, n).transpose(1, 0, 2).reshape(K, P * n)
         ys = np.conj(y).reshape(K, n)
         total = 0j
         for h in range(-H, H + 1):
-            j = np.arange(max(-h, 0), K - max(h, 0))
-            total += np.einsum("ja,pab,pjb->", ys[j + h], coef[:, h + H], xs[:, j])
+            lo, hi = max(-h, 0), K - max(h, 0)
+            # sum_p X^(p)_h times block j's scaled columns, as one product: (j, a)
+            Xh = coef[:, h + H].transpose(1, 0, 2).reshape(n, P * n)
+            total += np.vdot(np.conj(ys[lo + h:hi + h]), xs[lo:hi] @ Xh.T)
         return complex(total)
 
     def layout(self) -> "HillOperator":
