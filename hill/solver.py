@@ -551,6 +551,13 @@ def _repair_starts(chain, N, raw, V, centroid, n_solved, partner, starts, starts
     }
     if pairs and isinstance(chain, SparseChain):
         return None  # no Ritz subspace on the sparse chain: the dense path decides
+    mirror_of = {int(b): n_solved + p for p, b in enumerate(partner)}  # solved index -> its mirror's
+
+    def moved(x):  # how far a solved eigenpair went from its start (folded)
+        dx = raw[x] - starts[x]
+        return abs(dx - 1j * omega * np.round(dx.imag / omega))
+
+    events = set()
     for i, j in sorted(pairs):
         k = i if i < n_solved else (j if j < n_solved else None)
         if k is None:
@@ -559,9 +566,21 @@ def _repair_starts(chain, N, raw, V, centroid, n_solved, partner, starts, starts
             if (max(a, b), min(a, b)) in pairs:
                 continue
             return None
+        keep = j if k == i else i
+        if keep >= n_solved:
+            # k met the mirror of b: the same event as b meeting k's mirror (conjugation);
+            # only one of the two restarts, the one that went farther from its start
+            # (else both move, to the one class they missed and its mirror, and a class is
+            # lost again: the driveline's f1 cluster at f0 = 0.5625 warm-started from 1% away)
+            b = int(partner[keep - n_solved])
+            event = (min(k, b), max(k, b))
+            if event in events:
+                continue
+            events.add(event)
+            if b != k and k in mirror_of and moved(b) > moved(k):
+                k, keep = b, mirror_of[k]
         if k in new:
             continue
-        keep = j if k == i else i
         m = int(np.round((raw[keep] - starts[k]).imag / omega))
         s_lam, s_vec = starts[k] + 1j * m * omega, shifted_copy(starts_v[:, :, k], m)
         gap = abs(raw[keep] - s_lam)
@@ -570,6 +589,13 @@ def _repair_starts(chain, N, raw, V, centroid, n_solved, partner, starts, starts
         for t, y in zip(theta, np.moveaxis(Y, 2, 0)):
             dt = t - raw
             if np.abs(dt - 1j * omega * np.round(dt.imag / omega)).min() > DUPLICATE_TOL * omega:
+                if real:
+                    # restart from the copy whose vector is central (the window [-1/2, 1/2)
+                    # below): a Ritz pair found off centre would fail the check once more
+                    e = np.sum(np.abs(y) ** 2, axis=1)
+                    m = int(np.floor(e @ np.arange(-N, N + 1) / e.sum() + 0.5))
+                    if m and abs(m) <= N:
+                        t, y = t + 1j * m * omega, shifted_copy(y, m)
                 new[k] = (t, y)
                 break
         else:

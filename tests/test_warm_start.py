@@ -66,6 +66,27 @@ def test_driveline_point_warm_started_from_a_neighbour():
     assert wrapped_error(warm.exponents, ref.exponents, s.omega) <= warm.error_estimate + ref.error_estimate
 
 
+def test_warm_start_through_a_near_degenerate_cluster_keeps_every_class():
+    """The driveline at f0 = 0.5625 (5 deg, c_d = 0.004), warm-started from f0 / 1.01 (the speed sweep of bench_core).
+
+    Its f1 cluster holds four classes within 0.006 omega (two bending
+    planes, +-) whose conjugates fold next to them; from 1% away one start
+    converged onto the mirror of another's class.  The repair must restart
+    only one of the two (not both, onto the missed class and its mirror) and
+    from the central copy of its Ritz pair, so that the structured solve
+    succeeds without the dense restart, and the exponents agree with the
+    time domain within the two error estimates.
+    """
+    d = hill.Driveline.offset(5.0, c_d=0.004)
+    prev = hill.analyze(d.system(0.5625 / 1.01), tol=1e-8)
+    s = d.system(0.5625)
+    warm = hill.analyze(s, tol=1e-8, guess=prev)
+    ref = floquet_ref.analyze(s)
+    assert "structured-failed" not in warm.info["timings"], warm.info["timings"]
+    assert warm.converged
+    assert wrapped_error(warm.exponents, ref.exponents, s.omega) <= warm.error_estimate + ref.error_estimate
+
+
 @pytest.mark.parametrize("point", [(0.3, 9.0), (1.5, 8.0), (3.0, 9.5)])
 def test_over_resolved_guess_starts_at_a_smaller_truncation(point):
     # A neighbour analysed at 10 harmonics (first-order corrections 1e-19
