@@ -501,8 +501,9 @@ class PeriodicSystem:
         v_n| - L2 r^2 / 2 - eps^2 / a``.  At the bottom of a dip, where the
         smallest singular value is flat, this certifies intervals of about
         ``sqrt(sigma_n)`` where the cone bound needs ``sigma_n / L``: the
-        driveline at tau = tau_max, 8 deg (``sigma_min`` 1.7e-4), was
-        bisected into about 300 samples.  Returns ``(sigma_max,
+        driveline at tau = tau_max, 8 deg (``sigma_min`` 1e-2 at its dip),
+        was bisected into about 300 samples for a floor of 1.7e-4, and is
+        now certified from about 100 midpoints to 3e-4.  Returns ``(sigma_max,
         sigma_min, floors)``; a floor of 0 decides nothing.
         """
         H = (Mc.shape[0] - 1) // 2
