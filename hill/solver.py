@@ -15,7 +15,7 @@ from .hill_matrix import hill_spectrum
 from .result import ConvergenceWarning, FloquetResult, canonical_exponents, exponent_distance
 from .selection import central_classes, harmonic_energy, select_exponents, shifted_copy
 from .selection import DUPLICATE_EXPONENT_TOL as DUPLICATE_TOL
-from .structured import CLUSTER_SAFE_STEP, Chain, fit_harmonics, mean_start, ritz_pairs, solve_structured
+from .structured import CLUSTER_SAFE_STEP, Chain, _centroids, fit_harmonics, mean_start, ritz_pairs, solve_structured
 from .structured_sparse import SPARSE_MAX_DENSITY, SparseChain
 from .system import PeriodicSystem, _readonly
 
@@ -330,6 +330,11 @@ def _dense_classes(system: PeriodicSystem, N: int, timings=None):
     return lam, Q
 
 
+def _symmetric_shift(centroid) -> np.ndarray:
+    """Harmonic shifts ``m`` that bring centroids into a real system's window ``[-1/2, 1/2)`` (``c - m``)."""
+    return np.floor(np.asarray(centroid) + 0.5).astype(int)
+
+
 def _symmetric_window(lam, Q, centroid, omega: float):
     """A real system's classes as the copies whose centroids lie in ``[-1/2, 1/2)``.
 
@@ -343,7 +348,7 @@ def _symmetric_window(lam, Q, centroid, omega: float):
     added on each side so that no block is dropped.
     """
     N = (Q.shape[0] - 1) // 2
-    m = np.floor(centroid + 0.5).astype(int)
+    m = _symmetric_shift(centroid)
     if not m.any():
         return lam, Q
     reach = int(np.abs(m).max())
@@ -592,8 +597,7 @@ def _repair_starts(chain, N, raw, V, centroid, n_solved, partner, starts, starts
                 if real:
                     # restart from the copy whose vector is central (the window [-1/2, 1/2)
                     # below): a Ritz pair found off centre would fail the check once more
-                    e = np.sum(np.abs(y) ** 2, axis=1)
-                    m = int(np.floor(e @ np.arange(-N, N + 1) / e.sum() + 0.5))
+                    m = int(_symmetric_shift(_centroids(y[:, :, None], np.arange(-N, N + 1)))[0])
                     if m and abs(m) <= N:
                         t, y = t + 1j * m * omega, shifted_copy(y, m)
                 new[k] = (t, y)

@@ -114,6 +114,18 @@ def _floor_from_anchors(Mc: np.ndarray) -> float:
     return 0.0
 
 
+def _refuse_beyond_condition(ts: np.ndarray, smax: np.ndarray, smin: np.ndarray) -> None:
+    """Raise at the first sample ``ts`` whose ``M(t)`` exceeds :data:`MAX_MASS_CONDITION`."""
+    with np.errstate(all="ignore"):
+        cond = smax / smin
+    bad = np.flatnonzero(~np.isfinite(cond) | (cond > MAX_MASS_CONDITION))
+    if bad.size:
+        raise ValueError(
+            f"M(t) is singular or nearly so at t = {ts[bad[0]]:.6g} "
+            f"(condition number {cond[bad[0]]:.3g} > {MAX_MASS_CONDITION:.0e})"
+        )
+
+
 def _add_anchor(Mc: np.ndarray, floor: float) -> None:
     if not floor > 0:
         return
@@ -517,14 +529,7 @@ class PeriodicSystem:
         with np.errstate(all="ignore"):
             U, sv, Vh = np.linalg.svd(Mt)
         smax, smin = sv[:, 0], sv[:, -1]
-        with np.errstate(all="ignore"):
-            cond = smax / smin
-        bad = np.flatnonzero(~np.isfinite(cond) | (cond > MAX_MASS_CONDITION))
-        if bad.size:
-            raise ValueError(
-                f"M(t) is singular or nearly so at t = {ts[bad[0]]:.6g} "
-                f"(condition number {cond[bad[0]]:.3g} > {MAX_MASS_CONDITION:.0e})"
-            )
+        _refuse_beyond_condition(ts, smax, smin)
         u, v = U[:, :, -1], Vh[:, -1, :].conj()
         slope = np.abs(np.einsum("mi,mij,mj->m", u.conj(), D, v))  # d sigma_n / dt at c, to first order
         quad = 0.5 * L2 * r ** 2
@@ -543,14 +548,7 @@ class PeriodicSystem:
         with np.errstate(all="ignore"):
             sv = np.linalg.svd(evaluate(Mc, self.omega, ts), compute_uv=False)
         smax, smin = sv[:, 0], sv[:, -1]
-        with np.errstate(all="ignore"):
-            cond = smax / smin
-        bad = np.flatnonzero(~np.isfinite(cond) | (cond > MAX_MASS_CONDITION))
-        if bad.size:
-            raise ValueError(
-                f"M(t) is singular or nearly so at t = {ts[bad[0]]:.6g} "
-                f"(condition number {cond[bad[0]]:.3g} > {MAX_MASS_CONDITION:.0e})"
-            )
+        _refuse_beyond_condition(ts, smax, smin)
         return smax, smin
 
     def _mass_certified_by_floor(self, Mc: np.ndarray, sv: np.ndarray | None = None) -> float:

@@ -177,6 +177,11 @@ class UJoint:
             raise ValueError(f"q must be a finite vector of length {self.n}, got shape {q.shape}")
         return q
 
+    def _rows(self):
+        """The slope rows ``(v', w', v, w)``, the relative tilts ``(v - v', w - w')`` and the twist row."""
+        rvp, rwp, rv, rw = self.slopes
+        return rvp, rwp, rv, rw, rv - rvp, rw - rwp, self._twist()
+
     def _partials(self, angle):
         """Partial derivatives of Delta in (a, b, theta) at q = 0, and Delta itself ("0"), each shaped like ``angle``."""
         two = self._angle(angle)
@@ -204,11 +209,9 @@ class UJoint:
         ndarray, shape angle.shape + (n,)
         """
         p = self._partials(angle)
-        rvp, rwp, rv, rw = self.slopes
-        ea, eb = rv - rvp, rw - rwp
+        rvp, rwp, rv, rw, ea, eb, t = self._rows()
         geometric = 0.5 * (self.theta_w * (rv + rvp) - self.theta_v * (rw + rwp))
-        return (p["a"][..., None] * ea + p["b"][..., None] * eb + geometric
-                + p["t"][..., None] * self._twist())
+        return p["a"][..., None] * ea + p["b"][..., None] * eb + geometric + p["t"][..., None] * t
 
     def hessian(self, angle) -> np.ndarray:
         """``d^2 Delta / dq^2`` at ``q = 0``: the load torque's stiffness per unit torque.
@@ -224,8 +227,7 @@ class UJoint:
             Symmetric.
         """
         p = self._partials(angle)
-        rvp, rwp, rv, rw = self.slopes
-        ea, eb, t = rv - rvp, rw - rwp, self._twist()
+        rvp, rwp, rv, rw, ea, eb, t = self._rows()
 
         def sym(x, y):
             return np.outer(x, y) + np.outer(y, x)

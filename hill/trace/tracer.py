@@ -568,9 +568,10 @@ def _isolated(eq, v, r) -> bool:
     omega apart or more.
     """
     omega = r.omega
-    d = _wrapped(r.exponents, _canonical_target(eq.kind, v.w, omega), omega)
+    target = _canonical_target(eq.kind, v.w, omega)
+    d = _wrapped(r.exponents, target, omega)
     if eq.kind == "complex":
-        d = np.minimum(d, _wrapped(r.exponents, np.conj(_canonical_target(eq.kind, v.w, omega)), omega))
+        d = np.minimum(d, _wrapped(r.exponents, np.conj(target), omega))
     k = int(np.argmin(d))
     others = np.delete(r.exponents, k)
     return bool(others.size == 0 or _wrapped(others, r.exponents[k], omega).min() > PARTNER * omega)
