@@ -178,7 +178,7 @@ class Chain:
         return np.matmul(pw, X).reshape(mu.shape + (n, n))
 
     def factor(self, lam: np.ndarray, N: int) -> dict:
-        """Block LU factors of ``T(lam)`` for a batch ``lam`` (b,), with ``T'(lam)``'s blocks.
+        """Block LU factors of ``T(lam)`` for a batch ``lam`` (b,).
 
         Level ``j`` of side ``+`` holds harmonic ``j``, of side ``-``
         harmonic ``-j``: ``D_j = T_0(mu_{+-j})``, ``L_j = T_{+-1}(mu_{+-(j-1)})``
@@ -187,54 +187,43 @@ class Chain:
         Returns
         -------
         dict
-            ``S`` (b, n, n), per level ``Einv``, ``X = Einv L``,
-            ``G = U Einv`` (N, 2, b, n, n), and the derivative blocks
-            ``dD``, ``dL``, ``dU``, ``d00``.
+            ``S`` (b, n, n), per level ``Einv``, ``X = Einv L`` and ``U``
+            (N, 2, b, n, n), and ``lam`` (for :meth:`apply_derivative`).
         """
         n, P = self.n, self.P
         b = lam.size
         j = np.arange(0, N + 1)[:, None] * np.array([1, -1])[None, :]  # (N+1, 2)
         mu = lam[None, None, :] + (1j * self.omega) * j[:, :, None]  # (N+1, 2, b)
         pw = np.empty(mu.shape + (P,), dtype=complex)
-        dpw = np.empty_like(pw)
         pw[..., 0] = 1.0
-        dpw[..., 0] = 0.0
         for p in range(1, P):
             pw[..., p] = pw[..., p - 1] * mu
-            dpw[..., p] = p * pw[..., p - 1]
-        # values and derivatives of every block as plain 2-D products (BLAS),
-        # rows (value/derivative, level, side, b), columns the n x n entries;
-        # written into work arrays kept per shape (see _work)
-        both = np.stack([pw, dpw]).reshape(2, N + 1, 2, b, P)
+        # every block as a plain 2-D product (BLAS), rows (level, side, b),
+        # columns the n x n entries, written into work arrays kept per shape
+        # (see _work); the derivative T'(lam) is never formed (apply_derivative
+        # multiplies by the coefficients instead)
         coef = self.coef.reshape(P, 3, n * n)
         work = self._work(N, b)
 
         def blocks(out, rows, h_up, h_dn):
-            # products written straight into the work array's views (no temporaries)
-            flat = out.reshape(2, N, 2, b, n * n)
-            np.matmul(rows[:, :, 0], coef[:, h_up], out=flat[:, :, 0])
-            np.matmul(rows[:, :, 1], coef[:, h_dn], out=flat[:, :, 1])
+            flat = out.reshape(N, 2, b, n * n)
+            np.matmul(rows[:, 0], coef[:, h_up], out=flat[:, 0])
+            np.matmul(rows[:, 1], coef[:, h_dn], out=flat[:, 1])
             return out
 
-        DD = blocks(work["DD"], both[:, 1:], 1, 1)  # T_0 at harmonic +-j
-        LL = blocks(work["LL"], both[:, :-1], 2, 0)  # T_{+-1} at harmonic +-(j-1)
-        UU = blocks(work["UU"], both[:, 1:], 0, 2)  # T_{-+1} at harmonic +-j
-        c00 = (both[:, 0, 0].reshape(-1, P) @ coef[:, 1]).reshape(2, b, n, n)
-        D, L, U = DD[0], LL[0], UU[0]
-        f = {"dD": DD[1], "dL": LL[1], "dU": UU[1], "d00": c00[1]}
-        Einv, X, G = work["Einv"], work["X"], work["G"]
-        below = None
+        D = blocks(work["DD"], pw[1:], 1, 1)  # T_0 at harmonic +-j
+        L = blocks(work["LL"], pw[:-1], 2, 0)  # T_{+-1} at harmonic +-(j-1)
+        U = blocks(work["UU"], pw[1:], 0, 2)  # T_{-+1} at harmonic +-j
+        S = (pw[0, 0] @ coef[:, 1]).reshape(b, n, n)
+        Einv, X = work["Einv"], work["X"]
         for i in range(N - 1, -1, -1):
-            E = D[i] if below is None else D[i] - below
+            E = D[i] if i == N - 1 else D[i] - below
             Einv[i] = np.linalg.inv(E)
             np.matmul(Einv[i], L[i], out=X[i])
-            np.matmul(U[i], Einv[i], out=G[i])
-            below = G[i] @ L[i]
-        S = c00[0]
+            below = U[i] @ X[i]
         if N:
             S = S - below[0] - below[1]
-        f.update(S=S, Einv=Einv, X=X, G=G, N=N)
-        return f
+        return {"S": S, "Einv": Einv, "X": X, "U": U, "N": N, "lam": lam}
 
     def _work(self, N: int, b: int, kind: str = "factor") -> dict:
         """Work arrays of :meth:`factor` for ``N`` levels and a batch of ``b``, kept.
@@ -249,11 +238,9 @@ class Chain:
         key = (kind, N, b)
         work = self._workspace.get(key)
         if work is None:
-            n = self.n
-            shape = (N, 2, b, n, n)
-            work = {name: np.empty(shape, complex) for name in ("Einv", "X", "G")}
-            if kind == "factor":
-                work.update({name: np.empty((2,) + shape, complex) for name in ("DD", "LL", "UU")})
+            shape = (N, 2, b, self.n, self.n)
+            names = ("Einv", "X", "DD", "LL", "UU") if kind == "factor" else ("Einv", "X", "U")
+            work = {name: np.empty(shape, complex) for name in names}
             if len(self._workspace) > WORKSPACES:
                 self._workspace.clear()
             self._workspace[key] = work
@@ -264,18 +251,37 @@ class Chain:
     def _mv(A, x):
         return np.matmul(A, x[..., None])[..., 0]
 
+    def _derivative_coef(self):
+        """``X^(p)_h`` for ``p >= 1`` as (3, (P-1) n, n): block ``p`` the transpose (rows of :meth:`apply_derivative`)."""
+        d = self._workspace.get("dcoef")
+        if d is None:
+            n = self.n
+            d = np.ascontiguousarray(np.transpose(self.coef[1:], (1, 0, 3, 2)).reshape(3, (self.P - 1) * n, n))
+            self._workspace["dcoef"] = d
+        return d
+
     def apply_derivative(self, f, y0, ys):
-        """``T'(lam) y`` for the vector (centre ``y0``, sides ``ys``)."""
-        mv = self._mv
-        u0 = mv(f["d00"], y0)
-        if f["N"] == 0:
-            return u0, ys
-        y_in = np.concatenate([np.broadcast_to(y0[None, None], (1, 2) + y0.shape), ys[:-1]], axis=0)
-        u = mv(f["dD"], ys) + mv(f["dL"], y_in)
-        up = mv(f["dU"], ys)  # into the row of the inner neighbour
-        u0 = u0 + up[0, 0] + up[0, 1]
-        u[:-1] += up[1:]
-        return u0, u
+        """``T'(lam) y`` for the vector (centre ``y0``, sides ``ys``), ``lam`` of the factors ``f``.
+
+        ``T'_{k-m}(mu_m) = sum_p p mu_m^(p-1) X^(p)_{k-m}``: the vector's
+        harmonics are weighted by ``p mu_m^(p-1)`` and multiplied by the
+        constant coefficients, one product per harmonic offset ``k - m``.
+        """
+        N, P, n = f["N"], self.P, self.n
+        K = 2 * N + 1
+        Y = _stack(y0, ys, N)  # (K, b, n)
+        mu = f["lam"][None, :] + (1j * self.omega) * np.arange(-N, N + 1)[:, None]  # (K, b)
+        Yw = np.empty(Y.shape[:2] + (P - 1, n), dtype=complex)
+        Yw[:, :, 0] = Y
+        for p in range(2, P):
+            Yw[:, :, p - 1] = (p * mu ** (p - 1))[..., None] * Y
+        Yw = Yw.reshape(K, -1, (P - 1) * n)
+        dcoef = self._derivative_coef()
+        out = Yw @ dcoef[1]
+        if N:
+            out[1:] += Yw[:-1] @ dcoef[2]  # row m + 1 from column m
+            out[:-1] += Yw[1:] @ dcoef[0]  # row m - 1 from column m
+        return _unstack(out, N)
 
     def solve(self, f, b0, bs):
         """``x = T(lam)^-1 b`` from the factors (``S`` solved by LU)."""
@@ -283,16 +289,19 @@ class Chain:
         N = f["N"]
         if N == 0:
             return _safe_solve(f["S"], b0), bs
-        r = np.empty_like(bs)
-        r[N - 1] = bs[N - 1]
-        for i in range(N - 2, -1, -1):
-            r[i] = bs[i] - mv(f["G"][i + 1], r[i + 1])
-        red = mv(f["G"][0], r[0])
+        Einv, X, U = f["Einv"], f["X"], f["U"]
+        w = np.empty_like(bs)  # Einv_i r_i, kept for the back substitution
+        r = bs[N - 1]
+        for i in range(N - 1, -1, -1):
+            w[i] = mv(Einv[i], r)
+            if i:
+                r = bs[i - 1] - mv(U[i], w[i])
+        red = mv(U[0], w[0])
         x0 = _safe_solve(f["S"], b0 - red[0] - red[1])
         xs = np.empty_like(bs)
         prev = np.broadcast_to(x0[None], (2,) + x0.shape)
         for i in range(N):
-            xs[i] = mv(f["Einv"][i], r[i]) - mv(f["X"][i], prev)
+            xs[i] = w[i] - mv(X[i], prev)
             prev = xs[i]
         return x0, xs
 
@@ -305,13 +314,13 @@ class Chain:
         fh = f.get("adjoint")
         if fh is None:
             H = lambda A: np.conj(np.swapaxes(A, -1, -2))
-            fh = {key: H(f[key]) for key in (("S",) if N == 0 else ("S", "X", "Einv", "G"))}
+            fh = {key: H(f[key]) for key in (("S",) if N == 0 else ("S", "X", "Einv", "U"))}
             if isinstance(f, dict):
                 f["adjoint"] = fh
         SH = fh["S"]
         if N == 0:
             return _safe_solve(SH, c0), cs
-        XH, EH, GH = fh["X"], fh["Einv"], fh["G"]
+        XH, EH, UH = fh["X"], fh["Einv"], fh["U"]
         t = np.empty_like(cs)
         t[N - 1] = cs[N - 1]
         for i in range(N - 2, -1, -1):
@@ -321,7 +330,7 @@ class Chain:
         zs = np.empty_like(cs)
         prev = np.broadcast_to(z0[None], (2,) + z0.shape)
         for i in range(N):
-            zs[i] = mv(EH[i], t[i]) - mv(GH[i], prev)
+            zs[i] = mv(EH[i], t[i] - mv(UH[i], prev))
             prev = zs[i]
         return z0, zs
 
@@ -380,6 +389,23 @@ def _join(y0, ys, N):
         out[N + 1 :] = np.transpose(ys[:, 0], (0, 2, 1))
         out[N - 1 :: -1] = np.transpose(ys[:, 1], (0, 2, 1))
     return out
+
+
+def _stack(y0, ys, N):
+    """Centre (b, n) and sides (N, 2, b, n) to harmonic order (2N+1, b, n)."""
+    out = np.empty((2 * N + 1,) + y0.shape, dtype=complex)
+    out[N] = y0
+    if N:
+        out[N + 1 :] = ys[:, 0]
+        out[N - 1 :: -1] = ys[:, 1]
+    return out
+
+
+def _unstack(Y, N):
+    """Inverse of :func:`_stack`."""
+    y0 = Y[N]
+    ys = np.stack([Y[N + 1 :], Y[N - 1 :: -1]], axis=1) if N else np.zeros((0, 2) + y0.shape, complex)
+    return y0, ys
 
 
 def fit_harmonics(Q: np.ndarray, N: int) -> np.ndarray:
@@ -547,7 +573,7 @@ def _gather(f, idx):
     for key, val in f.items():
         if key == "N":
             continue
-        out[key] = val[idx] if key in ("S", "d00") else val[:, :, idx]
+        out[key] = val[idx] if key in ("S", "lam") else val[:, :, idx]
     return out
 
 
@@ -741,7 +767,7 @@ def _solve_structured(chain: Chain, N: int, lam, Q, tol, clusters, pairs=()) -> 
         keep = fin if it < MAX_ITERATIONS else np.ones_like(fin)  # the last round keeps them all
         idx = active[keep]
         fin_f["S"][idx] = f["S"][keep]
-        for key in ("Einv", "X", "G"):
+        for key in ("Einv", "X", "U"):
             fin_f[key][:, :, idx] = f[key][:, :, keep]
         done[active[fin & ok]] = True
         active = active[~fin]
@@ -939,7 +965,7 @@ def _broadcast(f, b):
     for key, val in f.items():
         if key == "N":
             continue
-        if key in ("S", "d00"):
+        if key in ("S", "lam"):
             out[key] = np.broadcast_to(val, (b,) + val.shape[1:])
         else:
             out[key] = np.broadcast_to(val, val.shape[:2] + (b,) + val.shape[3:])
