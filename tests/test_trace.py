@@ -214,6 +214,8 @@ def test_settings_are_validated():
         TraceSettings(scan=(1, 5))
     with pytest.raises(ValueError, match="chord"):
         TraceSettings(chord=-1.0)
+    with pytest.raises(ValueError, match="repair_rounds"):
+        TraceSettings(repair_rounds=-1)
     with pytest.raises(ValueError, match="ranges"):
         trace_boundaries(MathieuFactory(), (1.0, 0.5), A_RANGE)
     with pytest.raises(ValueError, match="settings"):
@@ -509,3 +511,76 @@ def test_vertices_between_disagreeing_ones_are_certified_unless_undecided():
     assert _between_disagreeing(idx, verts) == [1, 2, 3]
     verts[12].data.pop("undecided")
     assert _between_disagreeing(idx, verts) == [1, 2, 3, 9, 10, 11]
+
+
+class _BandVerdicts:
+    """A stand-in tracer whose analyses see an unstable band ``lo < x < hi`` of the unit square."""
+
+    def __init__(self, lo, hi):
+        self.lo, self.hi, self.calls = lo, hi, 0
+
+    def analyse(self, w):
+        self.calls += 1
+        return type("R", (), {"stable": not (self.lo < w[0] < self.hi)})()
+
+
+def _band_scan(nx=5, ny=3, lo=0.30, hi=0.62):
+    x, y = np.linspace(0, 1, nx), np.linspace(0, 1, ny)
+    stable = ~((x[None, :] > lo) & (x[None, :] < hi)) & np.ones((ny, 1), bool)
+    return type("S", (), {"x": x, "y": y, "stable": stable, "failed": np.zeros_like(stable)})()
+
+
+def test_parity_check_finds_the_missing_side_of_a_zone():
+    # An unstable band 0.30 < x < 0.62 whose right side was never traced:
+    # the scan edges from x = 0.5 to 0.75 change verdict with no curve
+    # between them.  The check bisects each to a bracket whose ends the
+    # analyses put on either side of x = 0.62, with no traced curve inside
+    from hill.trace.tracer import PARITY_BISECTIONS, _parity_seeds
+
+    left = [np.array([[0.30, -0.1], [0.30, 1.1]])]
+    probe = _BandVerdicts(0.30, 0.62)
+    seeds = _parity_seeds(probe, _band_scan(), left, set())
+    assert len(seeds) == 3  # one per scan row
+    for stable_end, unstable_end in seeds:
+        assert stable_end[0] >= 0.62 > unstable_end[0] > 0.30
+        assert stable_end[1] == unstable_end[1]
+    # each bisection ends as soon as no curve lies between its ends
+    assert probe.calls <= 3 * (PARITY_BISECTIONS + 2)
+    # with both sides traced every edge is explained: no analysis at all
+    both = left + [np.array([[0.62, -0.1], [0.62, 1.1]])]
+    probe = _BandVerdicts(0.30, 0.62)
+    assert _parity_seeds(probe, _band_scan(), both, set()) == [] and probe.calls == 0
+
+
+def test_parity_check_gives_no_seed_for_a_misplaced_curve():
+    # The band's left side traced twice, misplaced, at x = 0.28 and 0.45:
+    # the edge 0.25 -> 0.5 is crossed twice between different verdicts.
+    # The bisection closes onto the traced crossing at 0.45, where a seed
+    # would only retrace that curve: no seed, and the edge is remembered
+    # and not bisected again
+    from hill.trace.tracer import _parity_seeds
+
+    lines = [np.array([[x, -0.1], [x, 1.1]]) for x in (0.28, 0.45, 0.62)]
+    tried: set = set()
+    probe = _BandVerdicts(0.30, 0.62)
+    assert _parity_seeds(probe, _band_scan(), lines, tried) == []
+    assert len(tried) == 3 and probe.calls > 0
+    probe = _BandVerdicts(0.30, 0.62)
+    assert _parity_seeds(probe, _band_scan(), lines, tried) == [] and probe.calls == 0
+
+
+def test_fig4d_stable_sliver_between_the_f1_tongues(fig4d_trace):
+    # At 7 deg the two bending planes' f1 tongues leave a stable sliver
+    # 2e-4 wide in f0 (0.99916-0.99936 by a 1e-5 sweep of full analyses),
+    # narrower than the scan sees and than two chord tolerances: its right
+    # side is found by the parity check and must not be merged with the left
+    # side's curve, which comes back (covered) along it.  Before both, the
+    # classifier called the whole tongue above 6.2 deg stable.  Verdicts of
+    # the independent monodromy (DOP853); the points lie 7e-5 or more from
+    # the sliver's sides, whose growth rates there are 1e-5-1e-2 omega
+    fac, bl = fig4d_trace
+    pts = [(0.990, 7.0), (0.9990, 7.0), (0.99926, 7.0), (0.9996, 7.0), (0.98, 8.0), (0.97, 7.5), (0.9985, 8.0)]
+    x, y = np.array(pts).T
+    reference = np.array([not floquet_ref.analyze(fac(*p)).stable for p in pts])
+    assert reference.tolist() == [True, True, False, True, True, True, True]
+    assert np.array_equal(bl.unstable(x, y), reference)

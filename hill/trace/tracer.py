@@ -55,6 +55,13 @@ class TraceSettings:
         conditions on the far edges (:mod:`hill.trace.hints`).
     max_points : int
         Points per branch at most.
+    repair_rounds : int
+        Rounds of the parity check after tracing: a scan edge whose verdicts
+        the traced curves do not explain (crossed an odd number of times
+        between equal verdicts, or an even number between different ones)
+        has a boundary missing on it, which is found by bisection on the
+        disagreement between the analyses and the curves' prediction, and
+        traced from there (0 turns the check off).
     """
 
     scan: tuple = (25, 9)
@@ -67,6 +74,7 @@ class TraceSettings:
     harmonics_margin: int = 2
     hints: bool = True
     max_points: int = 4000
+    repair_rounds: int = 2
 
     def __post_init__(self):
         nx, ny = (int(n) for n in self.scan)
@@ -80,6 +88,8 @@ class TraceSettings:
             raise ValueError(f"min_step {self.min_step} must be below max_step {self.max_step}")
         if int(self.certify_every) < 1 or int(self.max_points) < 2 or int(self.harmonics_margin) < 0:
             raise ValueError("certify_every >= 1, max_points >= 2 and harmonics_margin >= 0 are required")
+        if int(self.repair_rounds) < 0:
+            raise ValueError(f"repair_rounds must be >= 0, got {self.repair_rounds!r}")
 
 
 #: A full analysis's exponent matches the traced one within this many omega
@@ -731,6 +741,13 @@ def trace_boundaries(
                                      [line for line, _ in lines["bounding"]])
                 seeds += hinted
                 lost_seeds += _trace_seeds(tracer, hinted, lines, traced, progress, t_start)
+            tried: set = set()
+            for _ in range(int(settings.repair_rounds)):
+                missing = _parity_seeds(tracer, scan, [line for line, _ in lines["bounding"]], tried)
+                if not missing:
+                    break
+                seeds += missing
+                lost_seeds += _trace_seeds(tracer, missing, lines, traced, progress, t_start)
     finally:
         if own:
             executor.shutdown(wait=True, cancel_futures=True)
@@ -763,7 +780,7 @@ def _trace_seeds(tracer, seeds, lines, traced, progress, t_start) -> int:
 
     ``lines`` holds two lists of unit-square polylines: ``"all"`` (whole
     traced curves, for seeds that converge onto one already traced) and
-    ``"bounding"`` (pieces that bound the unstable set, with their curve:
+    ``"bounding"`` (pieces that bound the unstable set, with their vertices:
     only these explain a change of verdict on a scan edge, a curve inside
     another zone does not).
 
@@ -820,7 +837,7 @@ def _trace_seeds(tracer, seeds, lines, traced, progress, t_start) -> int:
                     if not v.data.get("shared") and _same_side(other, v):
                         v.data["shared"] = True
             pieces, status = _pieces(verts, ends)
-            lines["bounding"] += [(_extend_ends(np.array([verts[i].w[:2] for i in idx])), curve)
+            lines["bounding"] += [(_extend_ends(np.array([verts[i].w[:2] for i in idx])), [verts[i] for i in idx])
                                   for idx, _ in pieces]
             switched += tracer.switch(eq, verts, ends)
             corners += _corner_seeds(verts, status)
@@ -868,17 +885,22 @@ def _nearest_vertex(verts, v0):
     return verts[int(np.argmin(d))]
 
 
-def _same_side(curve, v0) -> bool:
-    """Whether ``v0`` and the traced ``curve`` beside it have their unstable side the same way.
+def _same_side(piece, v0) -> bool:
+    """Whether ``v0`` and the bounding ``piece`` (its vertices) beside it have their unstable side the same way.
 
     Two bounding curves that run together this way are one boundary (two
     nearly degenerate exponents crossing together, as the driveline's two
     bending planes near zero misalignment); the two sides of a narrow
     tongue face each other instead.  Decided by the exponents'
     sensitivities (a positive dot product); undecided (a Jordan block,
-    where the sensitivity is not finite) counts as not the same.
+    where the sensitivity is not finite) counts as not the same.  The
+    sensitivity is the piece's own, never that of a covered part of its
+    curve: beside the stable sliver between the driveline's two f1 tongues
+    (Fig. 4(d), 7-8.5 deg, 2e-4 wide in f0) the curve of the sliver's left
+    side comes back, covered, along its right side, and the right side was
+    taken for the same boundary and dropped.
     """
-    sa, sb = _nearest_vertex(curve[1], v0).sensitivity, v0.sensitivity
+    sa, sb = _nearest_vertex(piece, v0).sensitivity, v0.sensitivity
     if sa is None or sb is None or not (np.all(np.isfinite(sa)) and np.all(np.isfinite(sb))):
         return False
     return float(np.dot(sa, sb)) > 0
@@ -960,6 +982,73 @@ SHARED = 2 * TraceSettings.chord
 
 #: Offsets (in scan spacings) sampled along x around a predicted zone.
 HINT_OFFSETS = (0.0, 1 / 16, -1 / 16, 1 / 8, -1 / 8, 1 / 4, -1 / 4)
+
+
+#: Bisections along an unexplained scan edge before it is given up: from a
+#: scan spacing (1/24 of the axis) to 4e-6 of it, below the widest stable
+#: slivers between the driveline's nearly degenerate f1 tongues (2e-4 in f0,
+#: 5e-5 of the axis, at 7 deg in Fig. 4(d)).
+PARITY_BISECTIONS = 20
+
+
+def _parity_seeds(tracer: _Tracer, scan, lines, tried: set) -> list:
+    """Seed edges of boundaries missing on scan edges the traced curves do not explain.
+
+    On a scan edge from ``a`` to ``b`` the traced bounding curves predict
+    each point's verdict: ``a``'s, flipped at every crossing.  Where that
+    prediction misses ``b``'s verdict, the disagreement ``D(x)`` between
+    the analysis at ``x`` and the prediction is 0 at ``a`` and 1 at ``b``,
+    and it changes only where a boundary is missing (or misplaced).  The
+    edge is bisected on ``D`` until no traced curve crosses the bracket:
+    then the analyses at its ends disagree, and the bracket is a seed edge
+    ``(stable, unstable)``.  A bracket that closes onto a traced crossing
+    (a misplaced curve, not a missing one) gives no seed.  An edge that
+    gave no seed is not tried again (``tried`` holds them); one that did is
+    checked again in the next round, as the curve traced from it may end
+    before it explains the edge.
+    """
+    zx = (scan.x - scan.x[0]) / (scan.x[-1] - scan.x[0])
+    zy = (scan.y - scan.y[0]) / (scan.y[-1] - scan.y[0])
+    ny, nx = scan.stable.shape
+    edges = []
+    for iy in range(ny):
+        for ix in range(nx):
+            for jy, jx in ((iy, ix + 1), (iy + 1, ix)):
+                if jy >= ny or jx >= nx or scan.failed[iy, ix] or scan.failed[jy, jx] or (iy, ix, jy, jx) in tried:
+                    continue
+                edges.append(((iy, ix, jy, jx), np.array([zx[ix], zy[iy]]), np.array([zx[jx], zy[jy]])))
+    if not edges:
+        return []
+    a = np.array([e[1] for e in edges])
+    b = np.array([e[2] for e in edges])
+    odd = _crossing_count(a, b, lines) % 2 == 1
+    out = []
+    for (key, wa, wb), flips in zip(edges, odd):
+        va = bool(scan.stable[key[0], key[1]])
+        vb = bool(scan.stable[key[2], key[3]])
+        if flips == (va != vb):
+            continue
+        lo, hi = wa, wb  # D(lo) = 0, D(hi) = 1
+        found = False
+        for _ in range(PARITY_BISECTIONS):
+            if _crossing_count(lo[None], hi[None], lines)[0] == 0:
+                r_lo, r_hi = tracer.analyse(lo), tracer.analyse(hi)
+                if r_lo is not None and r_hi is not None and r_lo.stable != r_hi.stable:
+                    out.append((tuple(lo), tuple(hi)) if r_lo.stable else (tuple(hi), tuple(lo)))
+                    found = True
+                break
+            mid = 0.5 * (lo + hi)
+            r = tracer.analyse(mid)
+            if r is None:
+                break
+            predicted = va ^ bool(_crossing_count(wa[None], mid[None], lines)[0] % 2)
+            if r.stable == predicted:
+                lo = mid
+            else:
+                hi = mid
+        if not found:
+            tried.add(key)  # nothing to seed here; an edge that gave a seed is checked again next round
+    return out
 
 
 def _hint_seeds(factory, tracer: _Tracer, x_range, y_range, shape, scan, lines) -> list:
