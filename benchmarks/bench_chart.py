@@ -10,8 +10,9 @@ Measured in one run, each with its target (issue 11) printed as met or not:
   the traced regions (``BoundaryList.stable_mask``; target at most 0.2 %);
   and ``--check K`` traced points verified against the time-domain
   monodromy (``floquet_ref``, DOP853 at rtol 1e-10): the verdicts
-  ``POINT_ACCURACY`` either side along the curve's normal must differ
-  (target: every checked point).
+  ``POINT_ACCURACY`` either side along the curve's normal, or at a tenth or
+  a fiftieth of it (the tips of stable slivers narrower than the bracket),
+  must differ (target: every checked point).
 * **Mathieu** (q 0.5-5, a -2..10): every transition curve in the window,
   vertices within 1e-8 of ``scipy.special.mathieu_a/b``, chords within 1e-3,
   under 1 s.
@@ -60,6 +61,9 @@ QUICK_GRID = (100, 25)
 #: points, and the step either side of a checked point: the issue's 1e-6.
 POINT_ACCURACY = 1e-6
 
+#: Half-widths of the monodromy brackets tried at a checked point, widest first.
+BRACKETS = (POINT_ACCURACY, POINT_ACCURACY / 10, POINT_ACCURACY / 50)
+
 MATHIEU = ((0.5, 5.0), (-2.0, 10.0))
 MATHIEU_CURVES = [("a", 0), ("b", 1), ("a", 1), ("b", 2), ("a", 2), ("b", 3), ("a", 3)]
 TWO_DOF = ((0.8, 4.8), (0.0, 0.6))
@@ -91,7 +95,7 @@ def fig4d(args) -> dict:
     if args.check:
         failed, inconclusive, n, n_cert, corners = _check_points(factory, traced, args.check)
         print(f"accuracy: {n} traced points ({n_cert} certified) checked by the monodromy (DOP853, rtol "
-              f"1e-10) +-{POINT_ACCURACY:.0e} along their normal: not bracketed {failed[0]} certified, "
+              f"1e-10) +-{POINT_ACCURACY:.0e} (or +-{BRACKETS[1]:.0e}, +-{BRACKETS[2]:.0e}) along their normal: not bracketed {failed[0]} certified, "
               f"{failed[1]} uncertified, {corners} at a corner (two pairs on the axis); {inconclusive} "
               f"inconclusive (the reference's error does not settle a sign); target every point: "
               f"{_met(sum(failed) == 0 and inconclusive == 0)}")
@@ -146,18 +150,30 @@ def _check_points(factory, traced, k):
     for b, i in pick:
         chord = b.points[i + 1] - b.points[i - 1]
         normal = np.array([-chord[1], chord[0]]) / np.linalg.norm(chord)
-        verdicts, sure = [], True
-        for sign in (-1, 1):
-            x, y = b.points[i] + sign * POINT_ACCURACY * normal
-            r = floquet_ref.analyze(factory(x, y), tol=1e-10)
-            # the boundary is growth rate 0; the verdict's offset STABILITY_TOL * omega
-            # moves the verdict's own level set by that over |grad Re lam| (up to 3e-6
-            # on the flattest driveline curves), so the sign of the growth rate decides
-            sure = sure and abs(r.growth_rate) > r.error_estimate
-            verdicts.append(r.growth_rate <= 0)
-        if not sure:
+        # a change of verdict between -h and +h for any h <= POINT_ACCURACY puts the
+        # boundary within POINT_ACCURACY; the smaller brackets are for the tips of
+        # stable slivers narrower than 2 POINT_ACCURACY (beside the f1 tongues near
+        # f0 = 1, 6.5 deg: both sides unstable at 1e-6 and 1e-7, one stable at 2e-8)
+        outcome = "same"
+        for h in BRACKETS:
+            verdicts, sure = [], True
+            for sign in (-1, 1):
+                x, y = b.points[i] + sign * h * normal
+                r = floquet_ref.analyze(factory(x, y), tol=1e-10)
+                # the boundary is growth rate 0; the verdict's offset STABILITY_TOL * omega
+                # moves the verdict's own level set by that over |grad Re lam| (up to 3e-6
+                # on the flattest driveline curves), so the sign of the growth rate decides
+                sure = sure and abs(r.growth_rate) > r.error_estimate
+                verdicts.append(r.growth_rate <= 0)
+            if not sure:
+                outcome = "inconclusive"
+                break
+            if verdicts[0] != verdicts[1]:
+                outcome = "bracketed"
+                break
+        if outcome == "inconclusive":
             inconclusive += 1
-        elif verdicts[0] == verdicts[1]:
+        elif outcome == "same":
             if _at_corner(factory(*b.points[i])):
                 corners += 1
             else:

@@ -423,18 +423,20 @@ def test_classifier_counts_each_cell_against_its_own_segments_only(fig4d_trace):
 
 def test_fig4d_points_bracketed_by_the_time_domain(fig4d_trace):
     # 12 certified traced points (not ends) drawn at random: the monodromy's
-    # growth rate must change sign between 2e-6 either side along the
-    # polyline's normal (twice the issue's 1e-6), or vanish at the point
-    # itself within the reference's own error estimate.  The second case is
-    # a tangency: where a complex pair meets -1 (the f1 curve next to its
-    # theta = pi end, f0 = 1.002, 6.49 deg) two zones' closures touch, the
-    # monodromy finds both sides unstable (growth 7e-6 and 9e-5 at 1e-7 of
-    # the axis ranges) and the point itself on the zero set (growth 7e-14).
-    # A point off the zero set has a growth rate of |grad| * its distance
-    # there, far above the reference's ~1e-12 error.  Uncertified points
-    # between certified ones are not claimed to that accuracy: next to the
-    # theta = pi ends they can lie inside the zone that starts there
-    # (docs/charts.md)
+    # growth rate must change sign between h either side along the
+    # polyline's normal for h = 2e-6 (twice the issue's 1e-6), or for a
+    # smaller h, or vanish at the point itself within the reference's own
+    # error estimate.  The smaller brackets are for the tips of stable
+    # slivers: where a complex pair meets -1 beside the two f1 tongues
+    # (f0 = 1.002, 6.495 deg) the stable set between two zones is narrower
+    # than 1e-7, and the monodromy finds both sides unstable at 2e-6 and
+    # 1e-7 (growth 3e-5 and 2e-4; 2e-6 and 2e-5) but a stable side at 2e-8.
+    # The last case is a tangency, two zones' closures touching (growth
+    # 7e-14 at the point).  A point off the zero set has a growth rate of
+    # |grad| * its distance there, far above the reference's ~1e-12 error.
+    # Uncertified points between certified ones are not claimed to that
+    # accuracy: next to the theta = pi ends they can lie inside the zone that
+    # starts there (docs/charts.md)
     fac, bl = fig4d_trace
     pts = [(b, i) for b in bl for i in range(1, len(b.points) - 1) if b.certified[i] and b.errors[i] < 1e-6]
     rng = np.random.default_rng(5)
@@ -442,9 +444,16 @@ def test_fig4d_points_bracketed_by_the_time_domain(fig4d_trace):
         b, i = pts[k]
         chord = b.points[i + 1] - b.points[i - 1]
         normal = np.array([-chord[1], chord[0]]) / np.linalg.norm(chord)
-        lo, at, hi = (floquet_ref.analyze(fac(*(b.points[i] + s * 2e-6 * normal)), tol=1e-10) for s in (-1, 0, 1))
-        assert lo.growth_rate * hi.growth_rate < 0 or abs(at.growth_rate) <= at.error_estimate, \
-            (b.label, b.points[i], lo.growth_rate, at.growth_rate, at.error_estimate, hi.growth_rate)
+        at = floquet_ref.analyze(fac(*b.points[i]), tol=1e-10)
+        seen = []
+        for h in (2e-6, 2e-7, 2e-8):
+            lo, hi = (floquet_ref.analyze(fac(*(b.points[i] + s * h * normal)), tol=1e-10) for s in (-1, 1))
+            seen.append((h, lo.growth_rate, hi.growth_rate))
+            if lo.growth_rate * hi.growth_rate < 0:
+                break
+        else:
+            assert abs(at.growth_rate) <= at.error_estimate, (b.label, b.points[i], seen, at.growth_rate,
+                                                               at.error_estimate)
 
 
 def test_mean_system_hints_find_a_zone_the_scan_misses():

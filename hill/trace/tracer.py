@@ -460,9 +460,24 @@ class _Tracer:
         self.certify_finish(eq, verts, self.certify_submit(verts))
 
     def certify_submit(self, verts):
-        """Start the full analyses at every ``certify_every``-th vertex and the last; a handle."""
+        """Start the full analyses at every ``certify_every``-th vertex and the ends; a handle.
+
+        Of those, a vertex closer along the curve than ``CORNER_RESOLUTION``
+        to the last one kept is left out (the last vertex never): where the
+        steps shrink (tips, turns, curves' ends) four vertices can span less
+        than that, and their statuses are settled as every uncertified
+        vertex's are, by their certified neighbours and, where those
+        disagree, by the analyses between them.
+        """
         k = int(self.settings.certify_every)
-        idx = sorted(set(range(0, len(verts), k)) | {len(verts) - 1})
+        n = len(verts)
+        arc = np.concatenate([[0.0], np.cumsum([float(np.linalg.norm(b.w[:2] - a.w[:2]))
+                                                for a, b in zip(verts[:-1], verts[1:])])])
+        idx = [0]
+        for i in sorted(set(range(k, n, k)) | {n - 1}):
+            if i == n - 1 or arc[i] - arc[idx[-1]] >= CORNER_RESOLUTION:
+                idx.append(i)
+        idx = sorted(set(idx))
         return idx, self.probe.submit([self.point(verts[i].w) for i in idx], self.executor, self.workers)
 
     def certify_finish(self, eq, verts, handle):
