@@ -1000,9 +1000,11 @@ HINT_OFFSETS = (0.0, 1 / 16, -1 / 16, 1 / 8, -1 / 8, 1 / 4, -1 / 4)
 
 
 #: Bisections along an unexplained scan edge before it is given up: from a
-#: scan spacing (1/24 of the axis) to 4e-6 of it, below the widest stable
-#: slivers between the driveline's nearly degenerate f1 tongues (2e-4 in f0,
-#: 5e-5 of the axis, at 7 deg in Fig. 4(d)).
+#: scan spacing (1/24 of the axis) to a millionth of it, 4e-8 of the axis,
+#: where the stable sliver between the driveline's nearly degenerate f1
+#: tongues is 5e-5 of the axis wide at 7 deg (2e-4 in f0, Fig. 4(d)) and
+#: closes to nothing at its tip.  The bisection stops as soon as no traced
+#: curve lies inside its bracket (8-10 steps there).
 PARITY_BISECTIONS = 20
 
 
@@ -1044,12 +1046,12 @@ def _parity_seeds(tracer: _Tracer, scan, lines, tried: set) -> list:
         if flips == (va != vb):
             continue
         lo, hi = wa, wb  # D(lo) = 0, D(hi) = 1
+        v_lo, v_hi = va, vb  # their verdicts (the scan's at the ends, not analysed again)
         found = False
         for _ in range(PARITY_BISECTIONS):
             if _crossing_count(lo[None], hi[None], lines)[0] == 0:
-                r_lo, r_hi = tracer.analyse(lo), tracer.analyse(hi)
-                if r_lo is not None and r_hi is not None and r_lo.stable != r_hi.stable:
-                    out.append((tuple(lo), tuple(hi)) if r_lo.stable else (tuple(hi), tuple(lo)))
+                if v_lo != v_hi:
+                    out.append((tuple(lo), tuple(hi)) if v_lo else (tuple(hi), tuple(lo)))
                     found = True
                 break
             mid = 0.5 * (lo + hi)
@@ -1058,9 +1060,9 @@ def _parity_seeds(tracer: _Tracer, scan, lines, tried: set) -> list:
                 break
             predicted = va ^ bool(_crossing_count(wa[None], mid[None], lines)[0] % 2)
             if r.stable == predicted:
-                lo = mid
+                lo, v_lo = mid, bool(r.stable)
             else:
-                hi = mid
+                hi, v_hi = mid, bool(r.stable)
         if not found:
             tried.add(key)  # nothing to seed here; an edge that gave a seed is checked again next round
     return out
