@@ -83,7 +83,8 @@ def fig4d(args) -> dict:
     print(f"traced (default call): {len(traced)} curves, {wall:.1f} s wall (scan {tm['scan']:.1f} s, "
           f"tracing {tm['trace']:.1f} s, labels {wall - tm['scan'] - tm['trace']:.1f} s); {info['analyses']} "
           f"full analyses ({info['scan_analyses']} in the scan), {info['factorisations']} banded "
-          f"factorisations, {info['systems']} factory calls")
+          f"factorisations, {info['systems']} factory calls; {info['parity_seeds']} seeds from the parity check, "
+          f"{info['unexplained_edges']} scan edges left unexplained")
     for b in traced:
         cert = b.errors[b.certified]
         print(f"  {len(b.points):4d} points  {b.crossing:>7}  ends {'/'.join(b.ends):12s} "

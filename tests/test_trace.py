@@ -593,3 +593,19 @@ def test_fig4d_stable_sliver_between_the_f1_tongues(fig4d_trace):
     reference = np.array([not floquet_ref.analyze(fac(*p)).stable for p in pts])
     assert reference.tolist() == [True, True, False, True, True, True, True]
     assert np.array_equal(bl.unstable(x, y), reference)
+
+
+def test_complete_charts_leave_no_scan_edge_unexplained(mathieu_trace):
+    # Every transition curve of the Mathieu window is traced (the test above
+    # checks them against scipy), so every scan edge's verdicts must follow
+    # from the curves crossing it; the count is made from the returned
+    # curves, as the classifier sees them
+    from hill.trace.tracer import _unexplained_edges
+
+    assert mathieu_trace.info["unexplained_edges"] == 0
+    assert mathieu_trace.info["parity_seeds"] == 0
+    # the count itself: the band stand-in with one side missing leaves its
+    # three crossing rows unexplained, and none with both sides
+    left = [np.array([[0.30, -0.1], [0.30, 1.1]])]
+    assert len(_unexplained_edges(_band_scan(), left)) == 3
+    assert _unexplained_edges(_band_scan(), left + [np.array([[0.62, -0.1], [0.62, 1.1]])]) == []

@@ -126,7 +126,12 @@ class BoundaryList(list):
     settings : mapping
         The tracing settings.
     info : mapping, optional
-        Counters of the tracer (full analyses, factorisations, seeds).
+        Counters of the tracer (full analyses, factorisations, seeds), with
+        ``parity_seeds`` (seeds found by the parity check) and
+        ``unexplained_edges``: scan edges whose verdicts the returned curves
+        still do not explain (crossed an odd number of times between equal
+        verdicts, or an even number between different ones).  Zero on a
+        complete chart; elsewhere the classifier can be wrong near them.
 
     Attributes
     ----------

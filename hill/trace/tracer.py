@@ -749,6 +749,7 @@ def trace_boundaries(
         seeds = _scan_seeds(scan)
         lines: dict = {"all": [], "bounding": []}
         traced = []
+        repaired = 0
         with blas_threads_for(0):  # small dense solves: one BLAS thread, restored after
             lost_seeds = _trace_seeds(tracer, seeds, lines, traced, progress, t_start)
             if settings.hints:
@@ -762,6 +763,7 @@ def trace_boundaries(
                 if not missing:
                     break
                 seeds += missing
+                repaired += len(missing)
                 lost_seeds += _trace_seeds(tracer, missing, lines, traced, progress, t_start)
     finally:
         if own:
@@ -782,10 +784,14 @@ def trace_boundaries(
                 except Exception as exc:  # a labelling problem must not lose the curves
                     warnings.warn(f"could not label a boundary: {exc}", RuntimeWarning, stacklevel=2)
             boundaries.append(b)
+    # what the classifier will see: the returned curves, ends on the domain edge extended
+    unit = [_extend_ends((b.points - origin) / scale) for b in boundaries]
+    unexplained = len(_unexplained_edges(scan, unit))
     timings = {"scan": t_scan, "trace": t_trace, "wall": time.perf_counter() - t_start, "workers": workers}
     info = {"analyses": scan.evaluations + probe.evaluations, "scan_analyses": scan.evaluations,
             "factorisations": tracer.factorisations, "systems": tracer.systems,
-            "seeds": len(seeds), "lost_seeds": lost_seeds, "unconverged": probe.unconverged}
+            "seeds": len(seeds), "lost_seeds": lost_seeds, "unconverged": probe.unconverged,
+            "parity_seeds": repaired, "unexplained_edges": unexplained}
     return BoundaryList(boundaries, scan, (x0, x1), (y0, y1), scan.evaluations + probe.evaluations, timings,
                         {**asdict(settings), "method": method, "tol": tol, **options}, info)
 
@@ -1008,21 +1014,17 @@ HINT_OFFSETS = (0.0, 1 / 16, -1 / 16, 1 / 8, -1 / 8, 1 / 4, -1 / 4)
 PARITY_BISECTIONS = 20
 
 
-def _parity_seeds(tracer: _Tracer, scan, lines, tried: set) -> list:
-    """Seed edges of boundaries missing on scan edges the traced curves do not explain.
+def _unexplained_edges(scan, lines, skip=frozenset()) -> list:
+    """Scan edges whose verdicts the polylines ``lines`` (unit square) do not explain.
 
-    On a scan edge from ``a`` to ``b`` the traced bounding curves predict
-    each point's verdict: ``a``'s, flipped at every crossing.  Where that
-    prediction misses ``b``'s verdict, the disagreement ``D(x)`` between
-    the analysis at ``x`` and the prediction is 0 at ``a`` and 1 at ``b``,
-    and it changes only where a boundary is missing (or misplaced).  The
-    edge is bisected on ``D`` until no traced curve crosses the bracket:
-    then the analyses at its ends disagree, and the bracket is a seed edge
-    ``(stable, unstable)``.  A bracket that closes onto a traced crossing
-    (a misplaced curve, not a missing one) gives no seed.  An edge that
-    gave no seed is not tried again (``tried`` holds them); one that did is
-    checked again in the next round, as the curve traced from it may end
-    before it explains the edge.
+    An edge is explained when the curves cross it an odd number of times
+    between different verdicts, or an even number between equal ones.
+    Edges with a failed end, and those in ``skip``, are left out.
+
+    Returns
+    -------
+    list of tuple
+        ``((iy, ix, jy, jx), a, b)``: the ends' indices and unit coordinates.
     """
     zx = (scan.x - scan.x[0]) / (scan.x[-1] - scan.x[0])
     zy = (scan.y - scan.y[0]) / (scan.y[-1] - scan.y[0])
@@ -1031,20 +1033,36 @@ def _parity_seeds(tracer: _Tracer, scan, lines, tried: set) -> list:
     for iy in range(ny):
         for ix in range(nx):
             for jy, jx in ((iy, ix + 1), (iy + 1, ix)):
-                if jy >= ny or jx >= nx or scan.failed[iy, ix] or scan.failed[jy, jx] or (iy, ix, jy, jx) in tried:
+                if jy >= ny or jx >= nx or scan.failed[iy, ix] or scan.failed[jy, jx] or (iy, ix, jy, jx) in skip:
                     continue
                 edges.append(((iy, ix, jy, jx), np.array([zx[ix], zy[iy]]), np.array([zx[jx], zy[jy]])))
     if not edges:
         return []
-    a = np.array([e[1] for e in edges])
-    b = np.array([e[2] for e in edges])
-    odd = _crossing_count(a, b, lines) % 2 == 1
+    odd = _crossing_count(np.array([e[1] for e in edges]), np.array([e[2] for e in edges]), lines) % 2 == 1
+    return [e for e, flips in zip(edges, odd)
+            if flips == (bool(scan.stable[e[0][0], e[0][1]]) == bool(scan.stable[e[0][2], e[0][3]]))]
+
+
+def _parity_seeds(tracer: _Tracer, scan, lines, tried: set) -> list:
+    """Seed edges of boundaries missing on scan edges the traced curves do not explain.
+
+    On a scan edge from ``a`` to ``b`` the traced bounding curves predict
+    each point's verdict: ``a``'s, flipped at every crossing.  Where that
+    prediction misses ``b``'s verdict (:func:`_unexplained_edges`), the
+    disagreement ``D(x)`` between the analysis at ``x`` and the prediction
+    is 0 at ``a`` and 1 at ``b``, and it changes only where a boundary is
+    missing (or misplaced).  The edge is bisected on ``D`` until no traced
+    curve crosses the bracket: then the verdicts at its ends differ, and the
+    bracket is a seed edge ``(stable, unstable)``.  A bracket that closes
+    onto a traced crossing (a misplaced curve, not a missing one) gives no
+    seed.  An edge that gave no seed is not tried again (``tried`` holds
+    them); one that did is checked again in the next round, as the curve
+    traced from it may end before it explains the edge.
+    """
     out = []
-    for (key, wa, wb), flips in zip(edges, odd):
+    for key, wa, wb in _unexplained_edges(scan, lines, tried):
         va = bool(scan.stable[key[0], key[1]])
         vb = bool(scan.stable[key[2], key[3]])
-        if flips == (va != vb):
-            continue
         lo, hi = wa, wb  # D(lo) = 0, D(hi) = 1
         v_lo, v_hi = va, vb  # their verdicts (the scan's at the ends, not analysed again)
         found = False
