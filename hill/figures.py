@@ -430,6 +430,8 @@ def make_figures(folder, panels=None, model=None, executor=None, grid=None, cach
             text = " | ".join(f"{_overlay_label(fixed, model)[10:]}: {_zone_text(z, panel.y)}"
                               + (f" ({b.info['unconverged']} analyses not converged at "
                                  f"{FIGURE_MAX_HARMONICS} harmonics)" if b.info.get("unconverged") else "")
+                              + (f" ({b.info['unexplained_edges']} scan edges the curves do not explain: "
+                                 f"the fill may be wrong near them)" if b.info.get("unexplained_edges") else "")
                               for fixed, z, b in zip(panel.fixed, zs, traced))
             result = PanelResult(panel, traced, zs, panel_zones(zs), grids, text,
                                  os.path.join(folder, f"fig{name}.png"),
