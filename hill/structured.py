@@ -269,7 +269,7 @@ class Chain:
         """
         N, P, n = f["N"], self.P, self.n
         K = 2 * N + 1
-        Y = _stack(y0, ys, N)  # (K, b, n)
+        Y = _join(y0, ys, N).transpose(0, 2, 1)  # (K, b, n)
         mu = f["lam"][None, :] + (1j * self.omega) * np.arange(-N, N + 1)[:, None]  # (K, b)
         Yw = np.empty(Y.shape[:2] + (P - 1, n), dtype=complex)
         Yw[:, :, 0] = Y
@@ -281,7 +281,7 @@ class Chain:
         if N:
             out[1:] += Yw[:-1] @ dcoef[2]  # row m + 1 from column m
             out[:-1] += Yw[1:] @ dcoef[0]  # row m - 1 from column m
-        return _unstack(out, N)
+        return _split(out.transpose(0, 2, 1), N)
 
     def solve(self, f, b0, bs):
         """``x = T(lam)^-1 b`` from the factors (``S`` solved by LU)."""
@@ -389,23 +389,6 @@ def _join(y0, ys, N):
         out[N + 1 :] = np.transpose(ys[:, 0], (0, 2, 1))
         out[N - 1 :: -1] = np.transpose(ys[:, 1], (0, 2, 1))
     return out
-
-
-def _stack(y0, ys, N):
-    """Centre (b, n) and sides (N, 2, b, n) to harmonic order (2N+1, b, n)."""
-    out = np.empty((2 * N + 1,) + y0.shape, dtype=complex)
-    out[N] = y0
-    if N:
-        out[N + 1 :] = ys[:, 0]
-        out[N - 1 :: -1] = ys[:, 1]
-    return out
-
-
-def _unstack(Y, N):
-    """Inverse of :func:`_stack`."""
-    y0 = Y[N]
-    ys = np.stack([Y[N + 1 :], Y[N - 1 :: -1]], axis=1) if N else np.zeros((0, 2) + y0.shape, complex)
-    return y0, ys
 
 
 def fit_harmonics(Q: np.ndarray, N: int) -> np.ndarray:

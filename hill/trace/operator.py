@@ -151,13 +151,13 @@ class HillOperator:
         P = self.P
         # columns scaled by their powers, (K, P n): block j's entries p, b
         xs = (d * x[None, :]).reshape(P, K, n).transpose(1, 0, 2).reshape(K, P * n)
-        ys = np.conj(y).reshape(K, n)
+        ys = np.asarray(y).reshape(K, n)
         total = 0j
         for h in range(-H, H + 1):
             lo, hi = max(-h, 0), K - max(h, 0)
             # sum_p X^(p)_h times block j's scaled columns, as one product: (j, a)
             Xh = coef[:, h + H].transpose(1, 0, 2).reshape(n, P * n)
-            total += np.vdot(np.conj(ys[lo + h:hi + h]), xs[lo:hi] @ Xh.T)
+            total += np.vdot(ys[lo + h:hi + h], xs[lo:hi] @ Xh.T)  # y^H (...)
         return complex(total)
 
     def layout(self) -> "HillOperator":

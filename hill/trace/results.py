@@ -393,8 +393,8 @@ def _parity_verdict(scan, lines, targets) -> np.ndarray:
     return out
 
 
-def scan_edges(scan) -> list:
-    """Edges of a scan whose ends have different verdicts, in the unit square.
+def scan_edges(scan, changed: bool = True) -> list:
+    """Edges of a scan whose ends have different verdicts (or every edge), in the unit square.
 
     Failed points are left out: their verdict is "not stable", not a
     measurement.
@@ -402,6 +402,8 @@ def scan_edges(scan) -> list:
     Parameters
     ----------
     scan : hill.chart.StabilityChart
+    changed : bool
+        Only the edges with a change of verdict (default), or all of them.
 
     Returns
     -------
@@ -420,6 +422,6 @@ def scan_edges(scan) -> list:
                 jy, jx = iy + diy, ix + dix
                 if jy >= ny or jx >= nx or not (good[iy, ix] and good[jy, jx]):
                     continue
-                if scan.stable[iy, ix] != scan.stable[jy, jx]:
+                if not changed or scan.stable[iy, ix] != scan.stable[jy, jx]:
                     edges.append(((zx[ix], zy[iy]), (zx[jx], zy[jy]), axis, (iy, ix), (jy, jx)))
     return edges

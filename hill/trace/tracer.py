@@ -1024,23 +1024,14 @@ def _unexplained_edges(scan, lines, skip=frozenset()) -> list:
     Returns
     -------
     list of tuple
-        ``((iy, ix, jy, jx), a, b)``: the ends' indices and unit coordinates.
+        ``((ia, ib), a, b)``: the ends' ``(iy, ix)`` indices and unit coordinates.
     """
-    zx = (scan.x - scan.x[0]) / (scan.x[-1] - scan.x[0])
-    zy = (scan.y - scan.y[0]) / (scan.y[-1] - scan.y[0])
-    ny, nx = scan.stable.shape
-    edges = []
-    for iy in range(ny):
-        for ix in range(nx):
-            for jy, jx in ((iy, ix + 1), (iy + 1, ix)):
-                if jy >= ny or jx >= nx or scan.failed[iy, ix] or scan.failed[jy, jx] or (iy, ix, jy, jx) in skip:
-                    continue
-                edges.append(((iy, ix, jy, jx), np.array([zx[ix], zy[iy]]), np.array([zx[jx], zy[jy]])))
+    edges = [e for e in scan_edges(scan, changed=False) if (e[3], e[4]) not in skip]
     if not edges:
         return []
-    odd = _crossing_count(np.array([e[1] for e in edges]), np.array([e[2] for e in edges]), lines) % 2 == 1
-    return [e for e, flips in zip(edges, odd)
-            if flips == (bool(scan.stable[e[0][0], e[0][1]]) == bool(scan.stable[e[0][2], e[0][3]]))]
+    odd = _crossing_count(np.array([e[0] for e in edges]), np.array([e[1] for e in edges]), lines) % 2 == 1
+    return [((ia, ib), np.array(za), np.array(zb)) for (za, zb, _, ia, ib), flips in zip(edges, odd)
+            if flips == (bool(scan.stable[ia]) == bool(scan.stable[ib]))]
 
 
 def _parity_seeds(tracer: _Tracer, scan, lines, tried: set) -> list:
@@ -1061,8 +1052,7 @@ def _parity_seeds(tracer: _Tracer, scan, lines, tried: set) -> list:
     """
     out = []
     for key, wa, wb in _unexplained_edges(scan, lines, tried):
-        va = bool(scan.stable[key[0], key[1]])
-        vb = bool(scan.stable[key[2], key[3]])
+        va, vb = bool(scan.stable[key[0]]), bool(scan.stable[key[1]])
         lo, hi = wa, wb  # D(lo) = 0, D(hi) = 1
         v_lo, v_hi = va, vb  # their verdicts (the scan's at the ends, not analysed again)
         found = False
