@@ -197,6 +197,17 @@ def mathieu_grid(n):
         tx, sx, hx, _ = sweep(solver="dense")
         tc, sc, _, solc = sweep()
         tw, sw, _, solw = sweep(warm=True)
+        # the same sweep batched: each column of the grid one hill.analyze_many call, warm-started from the last
+        t = time.perf_counter()
+        prev, cols = None, []
+        for q in Q:
+            prev = hill.analyze_many([mathieu(a, q) for a in A], guess=prev)
+            cols.append([r.stable for r in prev])
+        tb = (time.perf_counter() - t) / exact.size
+        sb = np.array(cols).T
+        t = time.perf_counter()
+        sbc = np.array([r.stable for r in hill.analyze_many([mathieu(a, q) for a in A for q in Q])]).reshape(exact.shape)
+        tbc = (time.perf_counter() - t) / exact.size
         t = time.perf_counter()
         sk = np.array([[np.max(koopman.exponents(mathieu(a, q), int(hx[i, j])).real) <= hill.STABILITY_TOL * 2.0
                         for j, q in enumerate(Q)] for i, a in enumerate(A)])
@@ -206,10 +217,14 @@ def mathieu_grid(n):
     print(f"| Hill dense | {tx * 1e3:.2f} ms | {(sx != exact).sum()} | |")
     print(f"| Hill structured, cold | {tc * 1e3:.2f} ms ({tx / tc:.1f}x) | {(sc != exact).sum()} | {solc} |")
     print(f"| Hill structured, warm along rows | {tw * 1e3:.2f} ms ({tx / tw:.1f}x) | {(sw != exact).sum()} | {solw} |")
+    print(f"| hill.analyze_many, whole grid in one call, cold | {tbc * 1e3:.2f} ms ({tx / tbc:.1f}x) | {(sbc != exact).sum()} | |")
+    print(f"| hill.analyze_many, a column a call, warm from the last | {tb * 1e3:.2f} ms ({tx / tb:.1f}x) "
+          f"| {(sb != exact).sum()} | |")
     print(f"| Koopman-Hill projection, same N as dense | {tk * 1e3:.2f} ms | {(sk != exact).sum()} | |")
-    best = min(tc, tw)
+    best = min(tc, tw, tb, tbc)
+    wrong = max((v != exact).sum() for v in (sw, sb, sbc))
     print(f"\n- best {best * 1e3:.2f} ms per point (target < 0.3 ms: {verdict(best < 3e-4)}); "
-          f"wrong verdicts {(sw != exact).sum()} (target 0: {verdict((sw != exact).sum() == 0)})\n")
+          f"wrong verdicts of the fast sweeps at most {wrong} (target 0: {verdict(wrong == 0)})\n")
 
 
 PHASES = ("dense-eig", "selection", "start", "structured", "structured-failed", "correction")
@@ -260,10 +275,14 @@ def main():
     ap.add_argument("--seed", type=int, default=2)
     ap.add_argument("--grid", type=int, default=40)
     ap.add_argument("--profile", action="store_true", help="print only the phase table of docs/method.md")
+    ap.add_argument("--mathieu", action="store_true", help="run only the Mathieu grid")
     args = ap.parse_args()
     limit_blas_threads(1)  # one evaluation per core, as in sweeps
     if args.profile:
         profile(args.repeat, args.seed)
+        return
+    if args.mathieu:
+        mathieu_grid(args.grid)
         return
     nine_dof(args.repeat, args.seed)
     driveline(args.repeat)

@@ -8,6 +8,7 @@ cross-check lives in the separate package :mod:`floquet_ref`.
 from .result import STABILITY_TOL, ConvergenceWarning, FloquetResult, canonical_exponents, exponent_distance
 from .system import PeriodicSystem
 from .solver import analyze
+from .batch import analyze_many
 from . import models
 from .models import Driveline, ValidityWarning
 from . import examples, koopman, resonance
@@ -19,6 +20,7 @@ from .trace import Boundary, BoundaryList, TraceSettings, trace_boundaries
 __all__ = [
     "PeriodicSystem",
     "analyze",
+    "analyze_many",
     "FloquetResult",
     "ConvergenceWarning",
     "canonical_exponents",

@@ -91,23 +91,25 @@ def block_toeplitz(coef: np.ndarray, N: int) -> np.ndarray:
 
     Parameters
     ----------
-    coef : ndarray, shape (2H+1, a, b)
-        Exponential Fourier coefficients, index ``h + H`` for harmonic ``h``.
+    coef : ndarray, shape (..., 2H+1, a, b)
+        Exponential Fourier coefficients, index ``h + H`` for harmonic ``h``;
+        leading axes (a batch of systems) are kept.
     N : int
         Truncation.
 
     Returns
     -------
-    ndarray, shape ((2N+1) a, (2N+1) b)
+    ndarray, shape (..., (2N+1) a, (2N+1) b)
     """
-    H = (coef.shape[0] - 1) // 2
-    a, b = coef.shape[1:]
+    H = (coef.shape[-3] - 1) // 2
+    a, b = coef.shape[-2:]
+    lead = coef.shape[:-3]
     K = 2 * N + 1
-    out = np.zeros((K, a, K, b), dtype=coef.dtype)
+    out = np.zeros(lead + (K, a, K, b), dtype=coef.dtype)
     for h in range(-min(H, 2 * N), min(H, 2 * N) + 1):
         k = np.arange(max(0, h), min(K, K + h))
-        out[k, :, k - h, :] = coef[h + H]
-    return out.reshape(K * a, K * b)
+        out[..., k, :, k - h, :] = coef[..., h + H, :, :]  # advanced axes first: (len(k), ..., a, b)
+    return out.reshape(lead + (K * a, K * b))
 
 
 def _state_coefficients(system: PeriodicSystem):
@@ -140,39 +142,40 @@ def _real_rows(X: np.ndarray, N: int, s: int) -> np.ndarray:
     Real block order ``[0, c_1, s_1, c_2, s_2, ...]``: ``c_k = (Y_k + Y_-k) / sqrt 2``,
     ``s_k = i (Y_k - Y_-k) / sqrt 2``.  ``T`` is the unitary matrix with
     exponential coordinates = ``T`` @ real coordinates; a real signal
-    (``Y_-k = conj(Y_k)``) has real coordinates.
+    (``Y_-k = conj(Y_k)``) has real coordinates.  ``X`` has shape
+    ``(..., s(2N+1), c)``: leading axes are a batch.
     """
-    X3 = X.reshape(2 * N + 1, s, -1)
+    X3 = X.reshape(X.shape[:-2] + (2 * N + 1, s, X.shape[-1]))
     k = np.arange(1, N + 1)
-    plus, minus = X3[N + k], X3[N - k]
+    plus, minus = X3[..., N + k, :, :], X3[..., N - k, :, :]
     out = np.empty_like(X3, dtype=complex)
-    out[0] = X3[N]
-    out[2 * k - 1] = (plus + minus) / np.sqrt(2.0)
-    out[2 * k] = 1j * (plus - minus) / np.sqrt(2.0)
+    out[..., 0, :, :] = X3[..., N, :, :]
+    out[..., 2 * k - 1, :, :] = (plus + minus) / np.sqrt(2.0)
+    out[..., 2 * k, :, :] = 1j * (plus - minus) / np.sqrt(2.0)
     return out.reshape(X.shape)
 
 
 def _real_cols(X: np.ndarray, N: int, s: int) -> np.ndarray:
-    """``X @ (T (x) I_s)``: exponential column blocks to real ones."""
-    X3 = X.reshape(X.shape[0], 2 * N + 1, s)
+    """``X @ (T (x) I_s)``: exponential column blocks to real ones (leading axes a batch)."""
+    X3 = X.reshape(X.shape[:-1] + (2 * N + 1, s))
     k = np.arange(1, N + 1)
-    plus, minus = X3[:, N + k], X3[:, N - k]
+    plus, minus = X3[..., N + k, :], X3[..., N - k, :]
     out = np.empty_like(X3, dtype=complex)
-    out[:, 0] = X3[:, N]
-    out[:, 2 * k - 1] = (plus + minus) / np.sqrt(2.0)
-    out[:, 2 * k] = -1j * (plus - minus) / np.sqrt(2.0)
+    out[..., 0, :] = X3[..., N, :]
+    out[..., 2 * k - 1, :] = (plus + minus) / np.sqrt(2.0)
+    out[..., 2 * k, :] = -1j * (plus - minus) / np.sqrt(2.0)
     return out.reshape(X.shape)
 
 
 def _exponential_rows(Y: np.ndarray, N: int, s: int) -> np.ndarray:
-    """``(T (x) I_s) @ Y``: real row blocks back to exponential ones."""
-    Y3 = Y.reshape(2 * N + 1, s, -1)
+    """``(T (x) I_s) @ Y``: real row blocks back to exponential ones (leading axes a batch)."""
+    Y3 = Y.reshape(Y.shape[:-2] + (2 * N + 1, s, Y.shape[-1]))
     k = np.arange(1, N + 1)
-    c, sn = Y3[2 * k - 1], Y3[2 * k]
+    c, sn = Y3[..., 2 * k - 1, :, :], Y3[..., 2 * k, :, :]
     out = np.empty(Y3.shape, dtype=complex)
-    out[N] = Y3[0]
-    out[N + k] = (c - 1j * sn) / np.sqrt(2.0)
-    out[N - k] = (c + 1j * sn) / np.sqrt(2.0)
+    out[..., N, :, :] = Y3[..., 0, :, :]
+    out[..., N + k, :, :] = (c - 1j * sn) / np.sqrt(2.0)
+    out[..., N - k, :, :] = (c + 1j * sn) / np.sqrt(2.0)
     return out.reshape(Y.shape)
 
 

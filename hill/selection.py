@@ -74,19 +74,18 @@ def harmonic_energy(V: np.ndarray, n_dof: int) -> np.ndarray:
 
     Parameters
     ----------
-    V : ndarray, shape (2N+1, s, m)
-        Eigenvectors, harmonic blocks ``k = -N..N``.
+    V : ndarray, shape (..., 2N+1, s, m)
+        Eigenvectors, harmonic blocks ``k = -N..N``; leading axes are a batch.
     n_dof : int
         Number of displacement coordinates (the first state components used).
 
     Returns
     -------
-    ndarray, shape (m, 2N+1, n_dof)
+    ndarray, shape (..., m, 2N+1, n_dof)
     """
-    Q = V[:, :n_dof, :]
-    e = np.abs(Q) ** 2
-    e = np.transpose(e, (2, 0, 1))
-    tot = e.sum(axis=(1, 2), keepdims=True)
+    e = np.abs(V[..., :n_dof, :]) ** 2
+    e = np.moveaxis(e, -1, -3)
+    tot = e.sum(axis=(-2, -1), keepdims=True)
     tot[tot == 0] = 1.0
     return e / tot
 

@@ -9,7 +9,8 @@ import warnings
 import numpy as np
 import scipy.linalg
 
-from .correction import eigenvalue_conditions, pencil_denominators, truncation_corrections
+from .correction import (conditions_many, corrections_many, denominators_many, full_coefficients,
+                         pencil_denominators)
 from ._threads import blas_threads_for
 from .hill_matrix import hill_spectrum
 from .result import ConvergenceWarning, FloquetResult, canonical_exponents, exponent_distance
@@ -219,8 +220,8 @@ def _scaled(system: PeriodicSystem, d) -> PeriodicSystem:
 
 
 def _sort_key(lam: np.ndarray) -> np.ndarray:
-    # decreasing real part, ties (to rounding) by increasing imaginary part
-    return np.lexsort((lam.imag, -np.round(lam.real, 12)))
+    # decreasing real part, ties (to rounding) by increasing imaginary part (along the last axis)
+    return np.lexsort((lam.imag, -np.round(lam.real, 12)), axis=-1)
 
 
 def _state_scale(system: PeriodicSystem) -> float:
@@ -245,16 +246,24 @@ def _state_scale(system: PeriodicSystem) -> float:
         ts = np.arange(samples) * system.period / samples
         s_min = float(np.linalg.svd(_evaluate_many(system.coefficients["M"], system.omega, ts),
                                     compute_uv=False)[:, -1].min())
-    c = {k: float(np.abs(v).sum(axis=0).max()) for k, v in system.coefficients.items() if k != "M"}
+    c = _coefficient_norms(system)
     return (c["K"] + c["C"]) / s_min if s_min > 0 else math.inf
+
+
+def _coefficient_norms(system: PeriodicSystem) -> dict:
+    """``{name: largest column sum of |X_h| over the harmonics}`` of each coefficient, cached on the system."""
+    c = system._cache.get("coefficient_norms")
+    if c is None:
+        c = system._cache["coefficient_norms"] = {k: float(np.abs(v).sum(axis=0).max())
+                                                  for k, v in system.coefficients.items()}
+    return c
 
 
 def _pencil_scale(system: PeriodicSystem, N: int) -> float:
     """Norm estimate of the truncated Hill pencil: |A| + N omega |B|."""
+    c = _coefficient_norms(system)
     if system.order == 1:
-        a = float(np.abs(system.coefficients["A"]).sum(axis=0).max())
-        return a + N * system.omega
-    c = {k: float(np.abs(v).sum(axis=0).max()) for k, v in system.coefficients.items()}
+        return c["A"] + N * system.omega
     return 1.0 + c["K"] + c["C"] + N * system.omega * max(1.0, c["M"])
 
 
@@ -369,7 +378,6 @@ def _selected_classes(system: PeriodicSystem, chain: SparseChain, select, pick, 
     centroid is nearest zero, and ``pick`` chooses among those.  None when
     this does not give a consistent set (the caller takes all classes).
     """
-    from .correction import _full_B
     from .hill_matrix import _real_or_none, block_toeplitz
 
     if not system.mass_is_constant:
@@ -378,7 +386,7 @@ def _selected_classes(system: PeriodicSystem, chain: SparseChain, select, pick, 
     N, s, omega = SPARSE_START_HARMONICS, system.state_dim, system.omega
     # the pencil P0 = A - D with M0^-1 folded into A (as hill.hill_matrix
     # builds it), from the state coefficients the later corrections use too
-    A = _full_B(system)[0]
+    A = full_coefficients(system)[0]
     P0 = block_toeplitz(A, N)
     P0[np.diag_indices_from(P0)] -= np.kron(np.arange(-N, N + 1) * (1j * omega), np.ones(s))
     Pr = _real_or_none(P0, N, s) if system.is_real else None
@@ -822,17 +830,41 @@ def _solved_pairs(lam) -> list:
 
 def _finish(system, N, raw, V, W, energy, centroid, gap, rule, solver, dlam=None, remainder=None, denom=None,
             timings=None):
-    """Truncation correction, rounding and reporting data of selected eigenpairs."""
+    """Truncation correction, rounding and reporting data of selected eigenpairs (see :func:`_finish_many`)."""
+    one = (lambda x: None if x is None else np.asarray(x)[None])
+    return _finish_many([system], N, raw[None], V[None], W[None], energy[None], centroid[None], gap[None], rule,
+                        solver, one(dlam), one(remainder), one(denom), timings)[0]
+
+
+def _finish_many(systems, N, raw, V, W, energy, centroid, gap, rule, solver, dlam=None, remainder=None, denom=None,
+                 timings=None, coefficients=None) -> list:
+    """Truncation correction, rounding and reporting data of the selected eigenpairs of a batch.
+
+    ``systems`` share their shapes (state, order, bandwidth); every array
+    has a leading axis over them: ``raw``, ``centroid``, ``gap`` (P, m),
+    ``V``, ``W`` (P, 2N+1, s, m), ``energy`` (P, m, 2N+1, n).
+    ``coefficients``, if given, is ``(A, B, H)`` of
+    :func:`hill.correction.full_coefficients` stacked over the systems.
+    Returns one level record (a dict) per system.
+    """
     t0 = time.perf_counter()
-    if denom is None:
-        denom = pencil_denominators(system, N, V, W)
-    if dlam is None:
-        dlam = truncation_corrections(system, N, raw, V, W, denom)
+    system = systems[0]
+    omega = np.array([x.omega for x in systems])
+    if (denom is None or dlam is None) and coefficients is None:
+        coef = [full_coefficients(x) for x in systems]
+        coefficients = np.stack([c[0] for c in coef]), np.stack([c[1] for c in coef]), coef[0][2]
+    if denom is None or dlam is None:
+        A, Bf, H = coefficients
+        if denom is None:
+            denom = denominators_many(Bf, H, N, V, W)
+        if dlam is None:
+            dlam = (np.zeros(raw.shape, dtype=complex) if H == 0
+                    else corrections_many(A, Bf, H, N, omega, raw, V, W, denom))
     # rounding: eps * |pencil| * condition number of each eigenvalue, at most
     # the sqrt(eps) sensitivity of a (2x2) Jordan block
     eps = np.finfo(float).eps
-    scale = _pencil_scale(system, N)
-    kappa = eigenvalue_conditions(system, N, V, W, denom)
+    scale = np.array([_pencil_scale(x, N) for x in systems])[:, None]
+    kappa = conditions_many(V, W, denom)
     with np.errstate(invalid="ignore", over="ignore"):
         rounding = np.minimum(ROUNDING_FACTOR * eps * scale * kappa, np.sqrt(eps) * scale)
         # at least the rounding of the exponent's own magnitude (fast modes)
@@ -843,37 +875,40 @@ def _finish(system, N, raw, V, W, energy, centroid, gap, rule, solver, dlam=None
     # the distance to the nearest other eigenvalue of the truncation
     valid = np.isfinite(dlam) & (np.abs(dlam) <= PERTURBATIVE_FRACTION * gap)
     corrected = raw + np.where(valid, dlam, 0)
-    lam = canonical_exponents(corrected, system.omega)
+    lam = canonical_exponents(corrected, omega[:, None])
     with np.errstate(invalid="ignore"):
-        turns = np.round((corrected.imag - lam.imag) / system.omega)
+        turns = np.round((corrected.imag - lam.imag) / omega[:, None])
     shift = np.clip(np.where(np.isfinite(turns), turns, 0), -(2**62), 2**62).astype(int)
     # per-harmonic decay of the eigenvectors at the truncation edge
-    e = energy.sum(axis=2)  # (m, 2N+1)
-    edge = np.maximum(e[:, 0], e[:, -1])
-    inner = np.maximum(e[:, 1], e[:, -2]) if N >= 1 else edge
+    e = energy.sum(axis=-1)  # (P, m, 2N+1)
+    edge = np.maximum(e[..., 0], e[..., -1])
+    inner = np.maximum(e[..., 1], e[..., -2]) if N >= 1 else edge
     with np.errstate(all="ignore"):
-        decay = float(np.max(np.where(inner > 0, edge / inner, 1.0)))
-    order = _sort_key(lam)
+        decay = np.max(np.where(inner > 0, edge / inner, 1.0), axis=1)
     nq = system.n if system.order == 2 else system.state_dim
+    orders = _sort_key(lam)
+    out = []
+    for p, order in enumerate(orders):
+        out.append({
+            "N": N,
+            "exponents": lam[p][order],
+            # estimated error of the reported exponents (see hill.correction)
+            "correction": float(np.max(np.abs(dlam[p][valid[p]]), initial=0.0)),
+            "perturbative": bool(valid[p].all()),
+            "rounding": float(np.max(rounding[p])),
+            "condition": kappa[p][order],
+            "decay": float(decay[p]),
+            "shift": shift[p][order],
+            "energy": energy[p][order],
+            "centroid": centroid[p][order],
+            "rule": rule,
+            "solver": solver,
+            # start of a neighbouring solve: unfolded corrected exponents and
+            # the central harmonic of their eigenvectors
+            "start": (corrected[p][order], np.ascontiguousarray(V[p][:, :nq, :][:, :, order])),
+        })
     _tick(timings, "correction", t0)
-    return {
-        "N": N,
-        "exponents": lam[order],
-        # estimated error of the reported exponents (see hill.correction)
-        "correction": float(np.max(np.abs(dlam[valid]), initial=0.0)),
-        "perturbative": bool(valid.all()),
-        "rounding": float(np.max(rounding)),
-        "condition": kappa[order],
-        "decay": decay,
-        "shift": shift[order],
-        "energy": energy[order],
-        "centroid": centroid[order],
-        "rule": rule,
-        "solver": solver,
-        # start of a neighbouring solve: unfolded corrected exponents and
-        # the central harmonic of their eigenvectors
-        "start": (corrected[order], np.ascontiguousarray(V[:, :nq, :][:, :, order])),
-    }
+    return out
 
 
 def _truncation_estimate(run, change) -> float:
@@ -1090,12 +1125,7 @@ def analyze(
     """
     if not isinstance(system, PeriodicSystem):
         raise ValueError(f"system must be a hill.PeriodicSystem, got {type(system).__name__}")
-    try:
-        tol = float(tol)
-    except (TypeError, ValueError):
-        raise ValueError(f"tol must be a positive number, got {tol!r}") from None
-    if not (np.isfinite(tol) and tol > 0):
-        raise ValueError(f"tol must be a positive number, got {tol!r}")
+    tol = _checked_tol(tol)
     if balance is None:
         balance = system.order == 2 and system.n >= BALANCE_MIN_DOF
     elif not isinstance(balance, (bool, np.bool_)):
@@ -1111,12 +1141,7 @@ def analyze(
     structured = H == 1 and (solver == "structured" or (solver == "auto" and s >= STRUCTURED_MIN_STATE))
     sparse = (structured and system.order == 2 and system.n >= SPARSE_MIN_DOF
               and SparseChain.density(system) <= SPARSE_MAX_DENSITY)
-    if max_harmonics is None:
-        # the sparse solver's memory grows only linearly with the truncation
-        max_harmonics = max(MIN_HARMONICS, ((MAX_ROWS if sparse else DEFAULT_MAX_SIZE) // s - 1) // 2)
-    elif isinstance(max_harmonics, bool) or not isinstance(max_harmonics, (int, np.integer)) or max_harmonics < 1:
-        raise ValueError(f"max_harmonics must be a positive integer, got {max_harmonics!r}")
-    max_harmonics = int(max_harmonics)
+    max_harmonics = _max_harmonics(max_harmonics, s, sparse)
     N_start = min(max(MIN_HARMONICS, 2 * H), max_harmonics)  # every truncation within max_harmonics
     if harmonics is not None:
         if isinstance(harmonics, bool) or not isinstance(harmonics, (int, np.integer)) or harmonics < 1:
@@ -1128,34 +1153,15 @@ def analyze(
                 f"harmonics={harmonics} makes a Hill matrix of {rows} rows ({16e-9 * rows**2:.3g} GB), "
                 f"more than the {MAX_ROWS} rows any eigensolver here can take"
             )
-    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-        scale = max(_pencil_scale(system, max(max_harmonics, harmonics or 0)), _state_scale(system))
-    if not scale <= MAX_PENCIL_SCALE:
-        raise ValueError(
-            f"the Hill matrix of this system has entries of size {scale:.3g} (omega = {system.omega:.3g}), "
-            f"beyond {MAX_PENCIL_SCALE:.0e}, where the eigensolvers overflow; rescale time or the coefficients"
-        )
+    _check_scale(system, max(max_harmonics, harmonics or 0))
 
-    start = None
-    if isinstance(guess, FloquetResult):
-        start = _start_of(guess, system)
-        if pick is None and start[0].size != s:
-            raise ValueError(f"guess holds {start[0].size} of the {s} exponents (a select= result); "
-                             "pass the same select, or a full result")
-        if d is not None:
-            start = (start[0], start[1] / d[None, :, None])
-        guess = _resolved_harmonics(guess, system, tol)
-    if guess is not None:
-        if isinstance(guess, bool) or not isinstance(guess, (int, np.integer)) or guess < 1:
-            raise ValueError(f"guess must be a positive integer or a FloquetResult of hill.analyze, got {guess!r}")
-        guess = int(min(guess, max_harmonics))
+    start, guess = _warm_start(guess, system, tol, max_harmonics, pick)
+    if start is not None and d is not None:
+        start = (start[0], start[1] / d[None, :, None])
 
     t_start = time.perf_counter()
     timings: dict[str, float] = {}
-    omega = system.omega
-    accepted_single = False
-    history = []
-    stalled = False
+    history, accepted_single, stalled = [], False, False
     chain = None
     if structured:
         chain = SparseChain(system) if sparse else Chain(system)
@@ -1185,32 +1191,123 @@ def analyze(
         runs = [_solve(system, 1, timings=timings, pick=pick)]
         consistent = True
     else:
-        runs = [level(N_start if guess is None else guess, start)]
-        consistent = False
-        if guess is not None and _single_level_ok(runs[0], system, tol):
-            consistent = accepted_single = True
-        while not accepted_single:
-            N_next = _predict_harmonics(runs, tol, H, max_harmonics)
-            if N_next <= runs[-1]["N"]:
-                break
+        def run_level(N, prev):
             # from a dense level of this system, a failed structured attempt is not
             # retried from the dense classes at MIN_HARMONICS (no better start)
-            runs.append(level(N_next, runs[-1]["start"], retry="structured" in runs[-1]["solver"]))
-            change = exponent_distance(runs[-1]["exponents"], runs[-2]["exponents"], omega)
-            history.append((N_next, change))
-            consistent = _consistent(runs[-2], runs[-1], change, tol)
-            # stop when the truncation error is below tol, or below the
-            # rounding level, which more harmonics cannot improve
-            floor = max(tol, runs[-1]["rounding"])
-            if (
-                consistent
-                and _truncation_estimate(runs[-1], change) <= floor
-                and _liouville_ok(runs[-1], system, tol)
-            ):
-                break
-            if _stalled(history, omega) and not _still_resolving(runs):
-                stalled = True
-                break
+            if prev is None:
+                return level(N, start)
+            return level(N, prev["start"], retry="structured" in prev["solver"])
+
+        runs, history, consistent, accepted_single, stalled = _drive(
+            _adaptive(system, N_start if guess is None else guess, guess is not None, tol, max_harmonics), run_level)
+    result = _result(system, runs, history, consistent, accepted_single, stalled, tol=tol, d=d, select=select,
+                     guess=guess, elapsed=time.perf_counter() - t_start, timings=timings)
+    if not result.converged:
+        warnings.warn(_unconverged_message(result), ConvergenceWarning, stacklevel=2)
+    return result
+
+
+def _max_harmonics(max_harmonics, s: int, sparse: bool = False) -> int:
+    """The largest truncation: ``max_harmonics`` checked, or the default for a state of ``s``."""
+    if max_harmonics is None:
+        # the sparse solver's memory grows only linearly with the truncation
+        return max(MIN_HARMONICS, ((MAX_ROWS if sparse else DEFAULT_MAX_SIZE) // s - 1) // 2)
+    if isinstance(max_harmonics, bool) or not isinstance(max_harmonics, (int, np.integer)) or max_harmonics < 1:
+        raise ValueError(f"max_harmonics must be a positive integer, got {max_harmonics!r}")
+    return int(max_harmonics)
+
+
+def _warm_start(guess, system: PeriodicSystem, tol: float, max_harmonics: int, pick=None):
+    """``(start, N)`` of a ``guess``: start data (or None) and the truncation to begin at (or None)."""
+    start = None
+    if isinstance(guess, FloquetResult):
+        start = _start_of(guess, system)
+        if pick is None and start[0].size != system.state_dim:
+            raise ValueError(f"guess holds {start[0].size} of the {system.state_dim} exponents (a select= result); "
+                             "pass the same select, or a full result")
+        guess = _resolved_harmonics(guess, system, tol)
+    if guess is not None:
+        if isinstance(guess, bool) or not isinstance(guess, (int, np.integer)) or guess < 1:
+            raise ValueError(f"guess must be a positive integer or a FloquetResult of hill.analyze, got {guess!r}")
+        guess = int(min(guess, max_harmonics))
+    return start, guess
+
+
+def _checked_tol(tol) -> float:
+    """``tol`` as a positive finite float, or a ValueError."""
+    try:
+        tol = float(tol)
+    except (TypeError, ValueError):
+        raise ValueError(f"tol must be a positive number, got {tol!r}") from None
+    if not (np.isfinite(tol) and tol > 0):
+        raise ValueError(f"tol must be a positive number, got {tol!r}")
+    return tol
+
+
+def _check_scale(system: PeriodicSystem, N: int) -> None:
+    """ValueError if the Hill matrix at ``N`` harmonics is beyond what the eigensolvers take."""
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        scale = max(_pencil_scale(system, N), _state_scale(system))
+    if not scale <= MAX_PENCIL_SCALE:
+        raise ValueError(
+            f"the Hill matrix of this system has entries of size {scale:.3g} (omega = {system.omega:.3g}), "
+            f"beyond {MAX_PENCIL_SCALE:.0e}, where the eigensolvers overflow; rescale time or the coefficients"
+        )
+
+
+def _adaptive(system: PeriodicSystem, N_first: int, warm: bool, tol: float, max_harmonics: int):
+    """The adaptive truncation scheme, as a coroutine.
+
+    Yields ``(N, previous level or None)`` for each truncation it wants and
+    is sent that level's record; returns ``(runs, history, consistent,
+    accepted_single, stalled)``.  :func:`analyze` drives it one system at a
+    time (:func:`_drive`); :func:`hill.batch.analyze_many` drives many at
+    once, solving each round's levels as a batch.
+    """
+    omega = system.omega
+    runs = [(yield N_first, None)]
+    history = []
+    consistent = accepted_single = stalled = False
+    if warm and _single_level_ok(runs[0], system, tol):
+        consistent = accepted_single = True
+    while not accepted_single:
+        N_next = _predict_harmonics(runs, tol, system.bandwidth, max_harmonics)
+        if N_next <= runs[-1]["N"]:
+            break
+        runs.append((yield N_next, runs[-1]))
+        change = exponent_distance(runs[-1]["exponents"], runs[-2]["exponents"], omega)
+        history.append((N_next, change))
+        consistent = _consistent(runs[-2], runs[-1], change, tol)
+        # stop when the truncation error is below tol, or below the
+        # rounding level, which more harmonics cannot improve
+        floor = max(tol, runs[-1]["rounding"])
+        if (
+            consistent
+            and _truncation_estimate(runs[-1], change) <= floor
+            and _liouville_ok(runs[-1], system, tol)
+        ):
+            break
+        if _stalled(history, omega) and not _still_resolving(runs):
+            stalled = True
+            break
+    return runs, history, consistent, accepted_single, stalled
+
+
+def _drive(plan, run_level):
+    """Run an :func:`_adaptive` plan to its end, solving each level it asks for with ``run_level(N, prev)``."""
+    try:
+        request = next(plan)
+        while True:
+            request = plan.send(run_level(*request))
+    except StopIteration as stop:
+        return stop.value
+
+
+def _result(system, runs, history, consistent, accepted_single, stalled, *, tol, d, select, guess, elapsed,
+            timings, batch=None) -> FloquetResult:
+    """The :class:`FloquetResult` of a finished truncation scheme (``d``: balancing scales or None)."""
+    s = system.state_dim
+    omega = system.omega
     final = runs[-1]
     lam = final["exponents"]
     last_change = history[-1][1] if history else None
@@ -1221,15 +1318,37 @@ def analyze(
     liouville = _liouville(final, system)
     error = max(trunc_err, liouville)
     converged = bool(error <= tol)
-    elapsed = time.perf_counter() - t_start
     energy, start_data = final["energy"], final["start"]
     if d is not None:
         # back to the system's own coordinates
         start_data = (start_data[0], start_data[1] * d[None, :, None])
         energy = harmonic_energy(start_data[1], system.n)
-    result = FloquetResult(
+    info = {
+        "selection": final["rule"],
+        "eigensolver": final["solver"],
+        "eigensolvers": [r["solver"] for r in runs],
+        "start": start_data,
+        "balance": d,
+        "history": history,
+        "harmonic_shift": final["shift"],
+        "condition": final["condition"],
+        "centroid": final["centroid"],
+        "liouville_residual": None if lam.size != s else float(liouville),
+        "select": select,
+        "truncation_correction": float(final["correction"]),
+        "consistent": consistent,
+        "warm_start": guess,
+        "single_level": accepted_single,
+        "stalled": stalled,
+        "matrix_size": s * (2 * final["N"] + 1),
+        "time": elapsed,
+        "timings": timings,
+    }
+    if batch is not None:
+        info["batch"] = batch
+    return FloquetResult(
         exponents=lam,
-        omega=system.omega,
+        omega=omega,
         method="hill",
         harmonics=final["N"],
         error_estimate=float(error),
@@ -1237,38 +1356,16 @@ def analyze(
         tol=tol,
         harmonic_content=energy,
         participation=energy.sum(axis=1),
-        info={
-            "selection": final["rule"],
-            "eigensolver": final["solver"],
-            "eigensolvers": [r["solver"] for r in runs],
-            "start": start_data,
-            "balance": d,
-            "history": history,
-            "harmonic_shift": final["shift"],
-            "condition": final["condition"],
-            "centroid": final["centroid"],
-            "liouville_residual": None if lam.size != s else float(liouville),
-            "select": select,
-            "truncation_correction": float(final["correction"]),
-            "consistent": consistent,
-            "warm_start": guess,
-            "single_level": accepted_single,
-            "stalled": stalled,
-            "matrix_size": s * (2 * final["N"] + 1),
-            "time": elapsed,
-            "timings": timings,
-        },
+        info=info,
     )
-    if not converged:
-        why = " (the truncation series is not converging)" if stalled else ""
-        warnings.warn(
-            f"Hill's method did not reach tol={tol:.1e}{why}: error estimate "
-            f"{error:.2e} at {final['N']} harmonics (matrix size "
-            f"{s * (2 * final['N'] + 1)}); raise max_harmonics or loosen tol",
-            ConvergenceWarning,
-            stacklevel=2,
-        )
-    return result
+
+
+def _unconverged_message(result: FloquetResult) -> str:
+    """The :class:`ConvergenceWarning` text of a result that missed its tol."""
+    why = " (the truncation series is not converging)" if result.info["stalled"] else ""
+    return (f"Hill's method did not reach tol={result.tol:.1e}{why}: error estimate "
+            f"{result.error_estimate:.2e} at {result.harmonics} harmonics (matrix size "
+            f"{result.info['matrix_size']}); raise max_harmonics or loosen tol")
 
 
 def _picker(select, s: int):
