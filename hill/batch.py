@@ -122,7 +122,13 @@ def analyze_many(systems, tol: float = 1e-10, *, guess=None, max_harmonics: int 
     >>> for q in (0.5, 1.0, 1.5):
     ...     prev = hill.analyze_many([mathieu(a, q) for a in A], guess=prev)
     >>> [r.stable for r in prev]
-    [False, True, False, True, True]
+    [False, False, False, True, True]
+
+    The exact Ince-Strutt chart (stable between ``a_m`` and ``b_(m+1)``) agrees:
+
+    >>> from scipy.special import mathieu_a, mathieu_b
+    >>> [any(mathieu_a(m, 1.5) < a < mathieu_b(m + 1, 1.5) for m in range(4)) for a in A]
+    [False, False, False, True, True]
     """
     systems = list(systems)
     for i, s in enumerate(systems):

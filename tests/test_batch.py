@@ -174,3 +174,10 @@ def test_bad_input_is_named():
     with pytest.raises(ValueError, match="guess must be a positive integer"):
         hill.analyze_many([mathieu(1.0, 1.0)], guess=[0])
     assert hill.analyze_many([]) == ()
+
+
+def test_docstring_example_runs():
+    import doctest
+
+    failures, tried = doctest.testmod(batch)
+    assert tried >= 5 and failures == 0

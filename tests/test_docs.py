@@ -78,7 +78,7 @@ def test_api_page_documents_the_public_api(built):
     _, out, _ = built
     text = (out / "api.html").read_text()
     for name in ("hill.PeriodicSystem", "hill.PeriodicSystem.from_fourier", "hill.PeriodicSystem.first_order",
-                 "hill.analyze", "hill.FloquetResult", "floquet_ref.analyze", "floquet_ref.monodromy",
+                 "hill.analyze", "hill.analyze_many", "hill.FloquetResult", "floquet_ref.analyze", "floquet_ref.monodromy",
                  "hill.Driveline", "hill.Driveline.offset", "hill.forced_response",
                  "hill.resonance.predict", "hill.resonance.verify", "hill.resonance.ResonanceTable.verify",
                  "hill.resonance.ResonanceTable.to_markdown", "hill.chart.stability_chart",
