@@ -852,11 +852,23 @@ def _trace_seeds(tracer, seeds, lines, traced, progress, t_start) -> int:
             # where the curve runs on a bounding curve traced before (two degenerate
             # exponents crossing together), that stretch is one boundary, counted once
             poly = np.array([v.w[:2] for v in verts])
+            others = [line for line, _ in lines["bounding"]]
             for line, other in lines["bounding"]:
-                close = _distance_to_polyline(poly, line) < SHARED
-                for v in (verts[i] for i in np.flatnonzero(close)):
-                    if not v.data.get("shared") and _same_side(other, v):
-                        v.data["shared"] = True
+                for run in _runs(np.flatnonzero(_distance_to_polyline(poly, line) < SHARED)):
+                    i = int(run[len(run) // 2])
+                    one = _one_boundary(tracer, poly[i], _tangent_at(poly, i), line, poly,
+                                        [o for o in others if o is not line])
+                    for v in (verts[j] for j in run):
+                        if not v.data.get("shared") and (one if one is not None else _same_side(other, v)):
+                            v.data["shared"] = True
+            # a curve that comes back along itself: the boundaries of two nearly
+            # degenerate exponents, joined by the follower where their angles meet
+            # (Fig. 5(f), (f_phi+f2)/2: the two bending planes' tongues, 1e-5 apart)
+            for run, k in _self_runs(poly):
+                i = int(run[len(run) // 2])
+                if _one_boundary(tracer, poly[i], _tangent_at(poly, i), poly[:k + 1], poly[k + 1:], others):
+                    for j in run:
+                        verts[j].data["shared"] = True
             pieces, status = _pieces(verts, ends)
             lines["bounding"] += [(_extend_ends(np.array([verts[i].w[:2] for i in idx])), [verts[i] for i in idx])
                                   for idx, _ in pieces]
@@ -904,6 +916,80 @@ def _corner_seeds(verts, status) -> list:
 def _nearest_vertex(verts, v0):
     d = [float(np.linalg.norm(v.w[:2] - v0.w[:2])) for v in verts]
     return verts[int(np.argmin(d))]
+
+
+def _runs(index):
+    """Runs of consecutive integers in a sorted index array."""
+    return np.split(index, np.flatnonzero(np.diff(index) > 1) + 1) if index.size else []
+
+
+def _tangent_at(poly, i: int):
+    """Unit tangent of a polyline at its vertex ``i`` (central difference), or None."""
+    t = poly[min(i + 1, len(poly) - 1)] - poly[max(i - 1, 0)]
+    norm = float(np.linalg.norm(t))
+    return t / norm if norm > 0 else None
+
+
+def _self_runs(poly):
+    """Runs of vertices lying within ``SHARED`` of the same polyline's earlier part.
+
+    The earlier part of vertex ``j`` ends ``SELF_GAP`` of arc length before
+    it.  Returns ``(run, k)`` pairs: the run's vertex indices, and the last
+    vertex of the earlier part of its middle vertex.
+    """
+    n = len(poly)
+    if n < 3:
+        return []
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(poly, axis=0), axis=1))])
+    a, b = poly[:-1], poly[1:]
+    ab = b - a
+    t = np.clip(((poly[:, None, :] - a[None]) * ab[None]).sum(axis=2) / np.maximum((ab**2).sum(axis=1), 1e-300)[None],
+                0, 1)
+    d = np.linalg.norm(poly[:, None, :] - (a[None] + t[..., None] * ab[None]), axis=2)  # (vertex, segment)
+    earlier = arc[1:][None, :] <= arc[:, None] - SELF_GAP  # segment m ends SELF_GAP before vertex j
+    d = np.where(earlier, d, np.inf).min(axis=1)
+    out = []
+    for run in _runs(np.flatnonzero(d < SHARED)):
+        i = int(run[len(run) // 2])
+        k = int(np.flatnonzero(arc <= arc[i] - SELF_GAP)[-1])
+        out.append((run, k))
+    return out
+
+
+def _one_boundary(tracer, w, t, line, own, bounding):
+    """Are a curve ``own`` at its point ``w`` (unit tangent ``t``) and the bounding ``line`` beside it one boundary?
+
+    Decided by two full analyses, ``SIDE_STEP`` either side of ``own``
+    along its normal: the verdict changes once across the pair where it is
+    one boundary (two nearly degenerate exponents crossing together), and
+    not at all where the two are the sides of a sliver between them (or of
+    a tongue), each a boundary.  This needs no sensitivity.  On Fig. 5(f)
+    the follower joined the tongue boundaries of the two bending planes'
+    ``(f_phi+f2)/2`` zones (1e-5 apart, angles 0.234 and 0.201 at the
+    domain edge) into one curve that comes back along itself; both parts
+    were kept, their crossings cancelled in every parity count, and the
+    classifier was wrong in 16% of a 61 x 31 grid beside them.
+
+    ``bounding`` are the other bounding polylines, none of which may pass
+    between the test points.  None when the test cannot decide: an
+    analysis that decides nothing, a test point not clear of both curves,
+    or another curve between the test points.
+    """
+    if t is None or len(line) < 2 or len(own) < 2:
+        return None
+    n = np.array([-t[1], t[0]])
+    ends = [np.clip(w + sign * SIDE_STEP * n, 0.0, 1.0) for sign in (1.0, -1.0)]
+    pair = np.array(ends)
+    if min(_distance_to_polyline(pair, line).min(), _distance_to_polyline(pair, own).min()) < SHARED:
+        return None  # a test point next to one of the two curves (a tip, a turn, the domain edge)
+    segment = (pair[:1], pair[1:])
+    if (_crossing_count(*segment, [own])[0] != 1 or _crossing_count(*segment, [line])[0] != 1
+            or (bounding and _crossing_count(*segment, bounding)[0] != 0)):
+        return None  # the pair is not alone between the test points
+    verdicts = [_verdict(tracer.analyse(w)) for w in ends]
+    if None in verdicts:
+        return None
+    return verdicts[0] != verdicts[1]
 
 
 def _same_side(piece, v0) -> bool:
@@ -1000,6 +1086,20 @@ DUPLICATE = 4 * TraceSettings.chord
 #: unstable side the same way, is on the same boundary (two chord
 #: deviations: the polylines' own error).
 SHARED = 2 * TraceSettings.chord
+
+#: Distance (unit square) from a curve to the points whose verdicts decide
+#: whether it and a bounding curve beside it are one boundary
+#: (:func:`_one_boundary`): three times ``SHARED``, so that both points lie
+#: at least ``SHARED`` clear of two curves that run within ``SHARED`` of
+#: each other.
+SIDE_STEP = 3 * SHARED
+
+#: Arc length (unit square) before a vertex where the earlier part of its own
+#: curve begins, in the test for a curve that comes back along itself
+#: (:func:`_self_runs`): the corner resolution, about seven test steps, so that the
+#: test at a run's middle is far from the turn that joined the two parts
+#: (and the neighbouring vertices of a smooth curve never count).
+SELF_GAP = CORNER_RESOLUTION
 
 #: Offsets (in scan spacings) sampled along x around a predicted zone.
 HINT_OFFSETS = (0.0, 1 / 16, -1 / 16, 1 / 8, -1 / 8, 1 / 4, -1 / 4)
