@@ -609,3 +609,88 @@ def test_complete_charts_leave_no_scan_edge_unexplained(mathieu_trace):
     left = [np.array([[0.30, -0.1], [0.30, 1.1]])]
     assert len(_unexplained_edges(_band_scan(), left)) == 3
     assert _unexplained_edges(_band_scan(), left + [np.array([[0.62, -0.1], [0.62, 1.1]])]) == []
+
+
+class _Verdicts:
+    """A stand-in tracer whose analyses are converged and stable exactly where ``stable(w)`` says."""
+
+    def __init__(self, stable):
+        self.stable, self.calls = stable, 0
+
+    def analyse(self, w):
+        self.calls += 1
+        ok = bool(self.stable(np.asarray(w)))
+        return type("R", (), {"stable": ok, "converged": True, "growth_rate": -1.0 if ok else 1.0,
+                              "omega": 1.0, "error_estimate": 1e-12})()
+
+
+def test_verdict_test_tells_one_boundary_from_the_sides_of_a_sliver():
+    # Two vertical curves 5e-5 apart (within SHARED of each other).  Where the
+    # plane is unstable right of them both, the pair is one boundary (the
+    # verdicts either side differ); where only the gap between them is stable
+    # (a sliver), each is a boundary (the same verdict either side); a third
+    # curve between the test points, or a tracer that decides nothing, leaves
+    # the test undecided
+    from hill.trace.tracer import SHARED, SIDE_STEP, _one_boundary
+
+    y = np.linspace(0.2, 0.8, 31)
+    own, line = (np.column_stack([np.full_like(y, x), y]) for x in (0.5 + 5e-5, 0.5))
+    assert 5e-5 < SHARED < SIDE_STEP
+    w, t = own[15], np.array([0.0, 1.0])
+    one = _Verdicts(lambda w: w[0] < 0.5)
+    assert _one_boundary(one, w, t, line, own, []) is True and one.calls == 2
+    sliver = _Verdicts(lambda w: 0.5 < w[0] < 0.5 + 5e-5)
+    assert _one_boundary(sliver, w, t, line, own, []) is False
+    third = [np.column_stack([np.full_like(y, 0.5 + 0.5 * SIDE_STEP + 5e-5), y])]
+    assert _one_boundary(one, w, t, line, own, third) is None
+    undecided = _Verdicts(lambda w: w[0] < 0.5)
+    undecided.analyse = lambda w: None
+    assert _one_boundary(undecided, w, t, line, own, []) is None
+
+
+def test_a_curve_coming_back_along_itself_is_found_and_a_tongue_is_not():
+    # Up x = 0.2 and back down 2e-5 beside it (two boundaries joined at a
+    # turn): the way back is one run beside the way up.  A tongue whose two
+    # sides leave its tip at 60 degrees to each other has no such run
+    from hill.trace.tracer import SELF_GAP, _self_runs
+
+    up = np.column_stack([np.full(61, 0.2), np.linspace(0.2, 0.8, 61)])
+    turn = np.array([[0.20001, 0.8002]])
+    back = np.column_stack([np.full(51, 0.2 + 2e-5), np.linspace(0.8, 0.3, 51)])
+    poly = np.vstack([up, turn, back])
+    runs = _self_runs(poly)
+    assert len(runs) == 1
+    run, k = runs[0]
+    assert run[0] >= 61 and run[-1] == len(poly) - 1  # the way back, to its end
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(poly, axis=0), axis=1))])
+    i = run[len(run) // 2]
+    assert arc[i] - arc[k] >= SELF_GAP and k < 61  # beside the way up
+    assert abs(poly[k, 1] - poly[i, 1]) <= 0.01 + 1e-12  # at the same height, within a step
+    s = np.linspace(0.0, 0.3, 61)
+    tongue = np.vstack([np.column_stack([0.5 - s[::-1] * 0.5, 0.2 + s[::-1] * 0.866]),
+                        np.column_stack([0.5 + s[1:] * 0.5, 0.2 + s[1:] * 0.866])])
+    assert _self_runs(tongue) == []
+
+
+def test_fig5f_classified_where_two_bending_planes_tongues_run_together():
+    # Fig. 5(f) (tau = tau_max / 2, c_d = 0.02) by the figure's call: the two
+    # bending planes' (f_phi+f2)/2 tongue boundaries run within 1e-5 of each
+    # other, and the follower joined them at a turn into one curve that
+    # comes back along itself.  Both parts were kept, their crossings
+    # cancelled in every parity count, and the classifier got 7 of these 8
+    # points wrong (14 scan edges unexplained).  Verdicts of the independent
+    # monodromy (DOP853); the points lie 5e-3 to 2e-2 of the unit square from
+    # every traced curve, where growth rates are 3e-5 to 1e-2
+    from hill.figures import FIGURE_MAX_HARMONICS, _panels
+    from hill.models import driveline_factory
+
+    model = hill.Driveline()
+    panel = _panels(model)["5f"]
+    fac = driveline_factory(model, x="f0", y=panel.y, **panel.fixed[0])
+    bl = hill.trace_boundaries(fac, panel.f0_range, panel.y_range, options={"max_harmonics": FIGURE_MAX_HARMONICS})
+    pts = [(1.90, 9.5), (1.92, 8.5), (1.96, 6.0), (2.15, 5.5), (2.25, 5.5), (2.05, 3.0), (2.12, 6.5), (2.0, 4.2)]
+    reference = [not floquet_ref.analyze(fac(*p)).stable for p in pts]
+    assert reference == [True, True, False, False, True, True, False, False]
+    x, y = np.array(pts).T
+    assert bl.unstable(x, y).tolist() == reference
+    assert bl.info["unexplained_edges"] < 14

@@ -934,8 +934,10 @@ def _self_runs(poly):
     """Runs of vertices lying within ``SHARED`` of the same polyline's earlier part.
 
     The earlier part of vertex ``j`` ends ``SELF_GAP`` of arc length before
-    it.  Returns ``(run, k)`` pairs: the run's vertex indices, and the last
-    vertex of the earlier part of its middle vertex.
+    it.  Returns ``(run, k)`` pairs: the run's vertex indices, and the end
+    vertex of the earlier segment nearest to the run's middle vertex (the
+    polyline up to ``k`` is the part the run lies beside, the rest the
+    part that holds the run).
     """
     n = len(poly)
     if n < 3:
@@ -947,12 +949,11 @@ def _self_runs(poly):
                 0, 1)
     d = np.linalg.norm(poly[:, None, :] - (a[None] + t[..., None] * ab[None]), axis=2)  # (vertex, segment)
     earlier = arc[1:][None, :] <= arc[:, None] - SELF_GAP  # segment m ends SELF_GAP before vertex j
-    d = np.where(earlier, d, np.inf).min(axis=1)
+    d = np.where(earlier, d, np.inf)
     out = []
-    for run in _runs(np.flatnonzero(d < SHARED)):
+    for run in _runs(np.flatnonzero(d.min(axis=1) < SHARED)):
         i = int(run[len(run) // 2])
-        k = int(np.flatnonzero(arc <= arc[i] - SELF_GAP)[-1])
-        out.append((run, k))
+        out.append((run, int(np.argmin(d[i])) + 1))
     return out
 
 
