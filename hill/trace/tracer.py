@@ -852,21 +852,18 @@ def _trace_seeds(tracer, seeds, lines, traced, progress, t_start) -> int:
             # where the curve runs on a bounding curve traced before (two degenerate
             # exponents crossing together), that stretch is one boundary, counted once
             poly = np.array([v.w[:2] for v in verts])
-            others = [line for line, _ in lines["bounding"]]
             for line, other in lines["bounding"]:
-                for run in _runs(np.flatnonzero(_distance_to_polyline(poly, line) < SHARED)):
-                    i = int(run[len(run) // 2])
-                    one = _one_boundary(tracer, poly[i], _tangent_at(poly, i), line, poly,
-                                        [o for o in others if o is not line])
-                    for v in (verts[j] for j in run):
-                        if not v.data.get("shared") and (one if one is not None else _same_side(other, v)):
-                            v.data["shared"] = True
+                close = _distance_to_polyline(poly, line) < SHARED
+                for v in (verts[i] for i in np.flatnonzero(close)):
+                    if not v.data.get("shared") and _same_side(other, v):
+                        v.data["shared"] = True
             # a curve that comes back along itself: the boundaries of two nearly
             # degenerate exponents, joined by the follower where their angles meet
             # (Fig. 5(f), (f_phi+f2)/2: the two bending planes' tongues, 1e-5 apart)
             for run, k in _self_runs(poly):
                 i = int(run[len(run) // 2])
-                if _one_boundary(tracer, poly[i], _tangent_at(poly, i), poly[:k + 1], poly[k + 1:], others):
+                if _one_boundary(tracer, poly[i], _tangent_at(poly, i), poly[:k + 1], poly[k + 1:],
+                                 [line for line, _ in lines["bounding"]]):
                     for j in run:
                         verts[j].data["shared"] = True
             pieces, status = _pieces(verts, ends)
@@ -931,7 +928,7 @@ def _tangent_at(poly, i: int):
 
 
 def _self_runs(poly):
-    """Runs of vertices lying within ``SHARED`` of the same polyline's earlier part.
+    """Runs of vertices lying within ``SHARED`` of the same polyline's earlier part, for ``SELF_GAP`` or more.
 
     The earlier part of vertex ``j`` ends ``SELF_GAP`` of arc length before
     it.  Returns ``(run, k)`` pairs: the run's vertex indices, and the end
@@ -952,24 +949,42 @@ def _self_runs(poly):
     d = np.where(earlier, d, np.inf)
     out = []
     for run in _runs(np.flatnonzero(d.min(axis=1) < SHARED)):
-        i = int(run[len(run) // 2])
-        out.append((run, int(np.argmin(d[i])) + 1))
+        if _runs_together(poly, run):
+            i = int(run[len(run) // 2])
+            out.append((run, int(np.argmin(d[i])) + 1))
     return out
 
 
-def _one_boundary(tracer, w, t, line, own, bounding):
-    """Are a curve ``own`` at its point ``w`` (unit tangent ``t``) and the bounding ``line`` beside it one boundary?
+def _runs_together(poly, run) -> bool:
+    """Is the run of vertices of ``poly`` (each within ``SHARED`` of another curve) a stretch where the two run together?
 
-    Decided by two full analyses, ``SIDE_STEP`` either side of ``own``
-    along its normal: the verdict changes once across the pair where it is
-    one boundary (two nearly degenerate exponents crossing together), and
-    not at all where the two are the sides of a sliver between them (or of
-    a tongue), each a boundary.  This needs no sensitivity.  On Fig. 5(f)
-    the follower joined the tongue boundaries of the two bending planes'
-    ``(f_phi+f2)/2`` zones (1e-5 apart, angles 0.234 and 0.201 at the
-    domain edge) into one curve that comes back along itself; both parts
-    were kept, their crossings cancelled in every parity count, and the
-    classifier was wrong in 16% of a 61 x 31 grid beside them.
+    At least ``RUN_VERTICES`` vertices and ``SELF_GAP`` of arc length.
+    """
+    arc = float(np.linalg.norm(np.diff(poly[run[0]:run[-1] + 1], axis=0), axis=1).sum())
+    return len(run) >= RUN_VERTICES and arc >= SELF_GAP
+
+
+def _one_boundary(tracer, w, t, line, own, bounding):
+    """Are the part ``own`` of a curve at its point ``w`` (unit tangent ``t``) and the part ``line`` beside it one boundary?
+
+    For a curve that comes back along itself (:func:`_self_runs`).  Decided
+    by two full analyses, ``SIDE_STEP`` either side of ``own`` along its
+    normal: the verdict changes once across the pair where it is one
+    boundary (two nearly degenerate exponents crossing together), and not
+    at all where the two are the sides of a sliver between them (or of a
+    tongue), each a boundary.  On Fig. 5(f) the follower joined the tongue
+    boundaries of the two bending planes' ``(f_phi+f2)/2`` zones (1e-5
+    apart, angles 0.234 and 0.201 at the domain edge) into one curve that
+    comes back along itself.  The test between two different curves is
+    :func:`_same_side` (by the exponents' sensitivities), which does not
+    apply here: the sensitivities along that curve were 1e-3 of their size
+    elsewhere and of either sign, the parts were compared with nothing,
+    both were kept, their crossings cancelled in every parity count, and
+    the classifier was wrong in 16% of a 61 x 31 grid beside them.  (The
+    verdict test in place of the sensitivities between different curves was
+    tried and not kept: on Fig. 5(a) it took pieces that meet end to end,
+    or cross, for one boundary, and the scan edges left unexplained went
+    from 2 to 6.)
 
     ``bounding`` are the other bounding polylines, none of which may pass
     between the test points.  None when the test cannot decide: an
@@ -1095,12 +1110,16 @@ SHARED = 2 * TraceSettings.chord
 #: each other.
 SIDE_STEP = 3 * SHARED
 
-#: Arc length (unit square) before a vertex where the earlier part of its own
-#: curve begins, in the test for a curve that comes back along itself
-#: (:func:`_self_runs`): the corner resolution, about seven test steps, so that the
-#: test at a run's middle is far from the turn that joined the two parts
-#: (and the neighbouring vertices of a smooth curve never count).
+#: Arc length (unit square) and vertices that make a curve that comes back
+#: within ``SHARED`` of itself "run together" with its earlier part
+#: (:func:`_runs_together`): the corner resolution, about seven test steps,
+#: and five vertices (on Fig. 5(f) the stretch is 138 vertices; where a
+#: curve only turns or crosses near itself, one to three).  ``SELF_GAP`` is
+#: also the arc length before a vertex where the earlier part of its curve
+#: begins (:func:`_self_runs`), so that the test at a run's middle is far
+#: from the turn that joined the two parts.
 SELF_GAP = CORNER_RESOLUTION
+RUN_VERTICES = 5
 
 #: Offsets (in scan spacings) sampled along x around a predicted zone.
 HINT_OFFSETS = (0.0, 1 / 16, -1 / 16, 1 / 8, -1 / 8, 1 / 4, -1 / 4)
