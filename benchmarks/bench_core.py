@@ -208,6 +208,13 @@ def mathieu_grid(n):
         t = time.perf_counter()
         sbc = np.array([r.stable for r in hill.analyze_many([mathieu(a, q) for a in A for q in Q])]).reshape(exact.shape)
         tbc = (time.perf_counter() - t) / exact.size
+        # the call a user writes: a chart over both cores (its chunks of small systems batched)
+        from hill.models import MathieuFactory
+
+        t = time.perf_counter()
+        chart = hill.stability_chart(MathieuFactory(), ("q", Q), ("a", A), tol=1e-10, progress=False)
+        tch = (time.perf_counter() - t) / exact.size
+        sch = np.asarray(chart.stable)
         t = time.perf_counter()
         sk = np.array([[np.max(koopman.exponents(mathieu(a, q), int(hx[i, j])).real) <= hill.STABILITY_TOL * 2.0
                         for j, q in enumerate(Q)] for i, a in enumerate(A)])
@@ -220,9 +227,11 @@ def mathieu_grid(n):
     print(f"| hill.analyze_many, whole grid in one call, cold | {tbc * 1e3:.2f} ms ({tx / tbc:.1f}x) | {(sbc != exact).sum()} | |")
     print(f"| hill.analyze_many, a column a call, warm from the last | {tb * 1e3:.2f} ms ({tx / tb:.1f}x) "
           f"| {(sb != exact).sum()} | |")
+    print(f"| hill.stability_chart, the default call (both cores, chunks batched), wall | {tch * 1e3:.2f} ms "
+          f"({tx / tch:.1f}x) | {(sch != exact).sum()} | |")
     print(f"| Koopman-Hill projection, same N as dense | {tk * 1e3:.2f} ms | {(sk != exact).sum()} | |")
-    best = min(tc, tw, tb, tbc)
-    wrong = max((v != exact).sum() for v in (sw, sb, sbc))
+    best = min(tc, tw, tb, tbc, tch)
+    wrong = max((v != exact).sum() for v in (sw, sb, sbc, sch))
     print(f"\n- best {best * 1e3:.2f} ms per point (target < 0.3 ms: {verdict(best < 3e-4)}); "
           f"wrong verdicts of the fast sweeps at most {wrong} (target 0: {verdict(wrong == 0)})\n")
 

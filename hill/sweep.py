@@ -154,7 +154,11 @@ def evaluate_point(factory, x: float, y: float, method: str = "hill", tol: float
             )
     except Exception as exc:  # a failed point must never abort the sweep
         reason = f"{type(exc).__name__}: {exc}"
-    seconds = time.perf_counter() - t0
+    return _record(result, reason, time.perf_counter() - t0)
+
+
+def _record(result, reason: str, seconds: float):
+    """The ``(record, reason, result)`` triple of :func:`evaluate_point` for a result (or None) and its reason."""
     if result is None:
         return (np.nan, False, FAILED, np.nan, np.nan, -1, seconds, True), reason[:MAX_REASON], None
     failed = bool(reason)
@@ -318,8 +322,75 @@ def _run_chunk(factory, points, method, tol, options, parent_pid):
     verified and meets ``tol`` by its own estimate either way), so charts of
     any chunking or worker count agree within their error estimates.
     """
-    out = _run_chain(factory, points, None, method, tol, options, parent_pid, keep=False)
+    out = _run_batch(factory, points, tol, options, parent_pid) if method == "hill" else None
+    if out is None:
+        out = _run_chain(factory, points, None, method, tol, options, parent_pid, keep=False)
     return [record for record, _, _ in out], [reason for _, reason, _ in out]
+
+
+#: Options of a Hill sweep under which a chunk may be solved as one batch
+#: (:func:`hill.analyze_many` takes them); any other keeps the chain.
+BATCH_OPTIONS = frozenset({"max_harmonics"})
+
+
+def _run_batch(factory, points, tol, options, parent_pid):
+    """A chart chunk of small systems solved as one :func:`hill.analyze_many` batch, or None.
+
+    Where every system of the chunk takes the dense path (two or three
+    states, or more than one harmonic: :mod:`hill.batch`), its first point
+    is analysed alone and the rest in one batch warm-started from it (its
+    truncation, by the warm start's rule); per point that is about a third
+    of a warm chain's time on the Mathieu grid.  None (the chunk goes to the
+    chain of :func:`_run_chain`) for any other system or option, and if the
+    batch raises, so that a failed point never aborts the chunk.  Each
+    point's ``seconds`` is its system's construction and its share of the
+    batch.
+    """
+    from .batch import _batchable, analyze_many
+
+    if not set(options or {}) <= BATCH_OPTIONS or len(points) < 2:
+        return None
+    if os.getpid() != parent_pid:
+        limit_blas_threads(1)
+    systems, built, reasons = [], [], {}
+    for i, (x, y) in enumerate(points):
+        t0 = time.perf_counter()
+        try:
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always", ConvergenceWarning)
+                system = factory(float(x), float(y))
+            for w in caught:
+                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+        except Exception as exc:  # the point fails, as in evaluate_point
+            system, reasons[i] = None, f"{type(exc).__name__}: {exc}"
+        if system is not None and not _batchable(system):
+            return None
+        systems.append(system)
+        built.append(time.perf_counter() - t0)
+    good = [i for i, s in enumerate(systems) if s is not None]
+    results = {}
+    if good:
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", ConvergenceWarning)
+                from .solver import analyze
+
+                first = analyze(systems[good[0]], tol=tol, **options)
+                rest = analyze_many([systems[i] for i in good[1:]], tol=tol,
+                                    guess=[first if first.converged else None] * (len(good) - 1), **options)
+        except Exception:
+            return None
+        results = dict(zip(good, (first,) + rest))
+    out = []
+    from .solver import _unconverged_message
+
+    for i in range(len(points)):
+        r = results.get(i)
+        reason = reasons.get(i, "")
+        if r is not None and not r.converged:
+            reason = _unconverged_message(r)
+        out.append(_record(r, reason, built[i] + (r.info["time"] if r is not None else 0.0)))
+    return out
 
 
 def _run_chain(factory, points, guess, method, tol, options, parent_pid, keep: bool = True):

@@ -181,3 +181,47 @@ def test_docstring_example_runs():
 
     failures, tried = doctest.testmod(batch)
     assert tried >= 5 and failures == 0
+
+
+def test_chart_chunks_of_small_systems_are_batched_like_the_chain():
+    # A chart chunk of Mathieu points goes through hill.analyze_many (its
+    # first point alone, the rest warm-started from it); its records agree
+    # with the warm chain's within the two results' error estimates, the
+    # same verdicts.  A chunk of structured systems (4 states), or one with
+    # an option analyze_many does not take, stays on the chain (None)
+    import os
+
+    from hill.models import MathieuFactory, TwoDofFactory
+    from hill.sweep import _run_batch, _run_chain
+
+    fac = MathieuFactory()
+    pts = [(q, 3.0) for q in np.linspace(0.5, 5.0, 12)]
+    batched = _run_batch(fac, pts, 1e-10, {}, os.getpid())
+    chained = _run_chain(fac, pts, None, "hill", 1e-10, {}, os.getpid())
+    assert batched is not None and len(batched) == len(pts)
+    for (rb, why_b, _), (rc, why_c, _) in zip(batched, chained):
+        assert why_b == why_c == ""
+        assert rb[1] == rc[1]  # verdict
+        assert abs(rb[0] - rc[0]) <= rb[4] + rc[4] + 1e-15  # growth within both estimates
+    assert _run_batch(TwoDofFactory(), [(1.0, 0.1), (1.1, 0.1)], 1e-8, {}, os.getpid()) is None
+    assert _run_batch(fac, pts, 1e-10, {"solver": "dense"}, os.getpid()) is None
+    assert _run_batch(fac, pts, 1e-10, {"max_harmonics": 30}, os.getpid()) is not None
+
+
+def test_a_failed_point_in_a_batched_chunk_fails_alone():
+    # a factory that cannot build one point: that point is failed with its
+    # reason, the others are analysed as without it
+    import os
+
+    from hill.sweep import _run_batch
+
+    def factory(x, y):
+        if x == 2.0:
+            raise ValueError("no system at x = 2")
+        return mathieu(y, x)
+
+    pts = [(1.0, 3.0), (2.0, 3.0), (3.0, 3.0)]
+    out = _run_batch(factory, pts, 1e-10, {}, os.getpid())
+    assert [o[1] for o in out] == ["", "ValueError: no system at x = 2", ""]
+    assert out[1][0][-1] and not out[0][0][-1] and not out[2][0][-1]  # the failed flag
+    assert out[2][2].stable == hill.analyze(mathieu(3.0, 3.0)).stable
