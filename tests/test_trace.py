@@ -595,6 +595,24 @@ def test_fig4d_stable_sliver_between_the_f1_tongues(fig4d_trace):
     assert np.array_equal(bl.unstable(x, y), reference)
 
 
+def test_fig4d_sliver_side_kept_where_the_other_tongue_side_is_nearer_by_vertex(fig4d_trace):
+    # At 7.4-7.6 deg the sliver (0.99889-0.99903 in f0 at 7.5 deg, by a 2e-5
+    # sweep of full analyses) has on its left the right side of the first
+    # tongue, traced in long steps (0.05 of the unit square), and that
+    # curve's nearest vertex to the sliver's right side lay across the
+    # tongue, on its left side at f0 = 0.96, whose unstable side faces the
+    # same way: the sliver's right side was taken for one boundary with it
+    # and cut from 7.2 to 7.8 deg, and 4 of these 5 points were classified
+    # wrong.  The side is now that of the segment beside the point.  Verdicts
+    # of the independent monodromy (DOP853)
+    fac, bl = fig4d_trace
+    pts = [(0.9986, 7.5), (0.99896, 7.5), (0.9993, 7.5), (0.99892, 7.6), (0.9990, 7.4)]
+    reference = [not floquet_ref.analyze(fac(*p)).stable for p in pts]
+    assert reference == [True, False, True, False, False]
+    x, y = np.array(pts).T
+    assert bl.unstable(x, y).tolist() == reference
+
+
 def test_complete_charts_leave_no_scan_edge_unexplained(mathieu_trace):
     # Every transition curve of the Mathieu window is traced (the test above
     # checks them against scipy), so every scan edge's verdicts must follow

@@ -915,6 +915,25 @@ def _nearest_vertex(verts, v0):
     return verts[int(np.argmin(d))]
 
 
+def _vertex_beside(verts, v0):
+    """The vertex of ``verts`` (a polyline) beside ``v0``: an end of the polyline's segment nearest to it.
+
+    Not the nearest vertex outright: where the polyline takes long steps
+    (0.05 of the unit square along the right side of the driveline's f1
+    tongue on Fig. 4(d)), the nearest vertex can lie on another part of the
+    curve (the tongue's left side, 0.01 away across it) whose exponent has
+    its unstable side the other way.
+    """
+    if len(verts) == 1:
+        return verts[0]
+    pts = np.array([v.w[:2] for v in verts])
+    a, b = pts[:-1], pts[1:]
+    ab = b - a
+    t = np.clip(((v0.w[:2] - a) * ab).sum(axis=1) / np.maximum((ab**2).sum(axis=1), 1e-300), 0, 1)
+    m = int(np.argmin(np.linalg.norm(v0.w[:2] - (a + t[:, None] * ab), axis=1)))
+    return verts[m] if t[m] <= 0.5 else verts[m + 1]
+
+
 def _runs(index):
     """Runs of consecutive integers in a sorted index array."""
     return np.split(index, np.flatnonzero(np.diff(index) > 1) + 1) if index.size else []
@@ -1023,7 +1042,7 @@ def _same_side(piece, v0) -> bool:
     side comes back, covered, along its right side, and the right side was
     taken for the same boundary and dropped.
     """
-    sa, sb = _nearest_vertex(piece, v0).sensitivity, v0.sensitivity
+    sa, sb = _vertex_beside(piece, v0).sensitivity, v0.sensitivity
     if sa is None or sb is None or not (np.all(np.isfinite(sa)) and np.all(np.isfinite(sb))):
         return False
     return float(np.dot(sa, sb)) > 0
