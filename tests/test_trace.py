@@ -712,3 +712,26 @@ def test_fig5f_classified_where_two_bending_planes_tongues_run_together():
     x, y = np.array(pts).T
     assert bl.unstable(x, y).tolist() == reference
     assert bl.info["unexplained_edges"] < 14
+
+
+def test_fig5b_notch_side_traced_where_its_seeds_land_on_a_covered_curve():
+    # Fig. 5(b) (tau = tau_max / 2, c_d = 5e-4): the right side of the stable
+    # notch at f0 2.1-2.25, 6.2-7.5 deg is the boundary of an exponent whose
+    # curve nearly coincides with another one, traced and covered there (the
+    # other exponent unstable).  The seeds of the missing side converged onto
+    # that covered curve and were dropped as duplicates, and 5 of these 7
+    # points were classified wrong.  Such a seed's edge is now bisected to
+    # 1.25e-5 of the unit square and seeded again from the exponent unstable
+    # at its end.  Verdicts of the independent monodromy (DOP853)
+    from hill.figures import FIGURE_MAX_HARMONICS, _panels
+    from hill.models import driveline_factory
+
+    model = hill.Driveline()
+    panel = _panels(model)["5b"]
+    fac = driveline_factory(model, x="f0", y=panel.y, **panel.fixed[0])
+    bl = hill.trace_boundaries(fac, panel.f0_range, panel.y_range, options={"max_harmonics": FIGURE_MAX_HARMONICS})
+    pts = [(2.175, 7.25), (2.18, 7.1), (2.18, 6.9), (2.19, 6.5), (2.20, 6.3), (2.16, 7.2), (2.17, 6.6)]
+    reference = [not floquet_ref.analyze(fac(*p)).stable for p in pts]
+    assert reference == [True, True, True, False, False, False, False]
+    x, y = np.array(pts).T
+    assert bl.unstable(x, y).tolist() == reference

@@ -129,6 +129,12 @@ SWITCH_REACH = 0.02
 #: +1 zone where two real exponents split, needs a close start).
 SEED_BISECTIONS = 6
 
+#: Length (unit square) a seed edge is bisected to when its seed lands on a
+#: traced curve that is covered there (:meth:`_Tracer.tighten`): a sixteenth
+#: of ``DUPLICATE``, so that the nearly coincident curve the verdict change
+#: belongs to, farther than that from the covered one, is bracketed alone.
+TIGHT_SEED = 1.25e-5
+
 #: Half-width of the bracket that certifies a vertex the analysis at it cannot
 #: (unit-square units: 1e-7 of the axis ranges, below the 1e-6 accuracy asked
 #: of traced points and far above the corrector's tolerance).
@@ -196,6 +202,26 @@ class _Tracer:
             else:
                 wb, rb = wm, rm
         return None
+
+    def tighten(self, wa, wb):
+        """The seed edge ``wa`` (stable) - ``wb`` (unstable) bisected on the verdict to ``TIGHT_SEED``; None if an analysis fails.
+
+        At the unstable end of so short a bracket only the exponent whose
+        crossing changes the verdict there is unstable: the seed then starts
+        from it, not from another one unstable farther on (the other bending
+        plane's exponent of a nearly coincident pair of curves).
+        """
+        wa, wb = np.asarray(wa, float), np.asarray(wb, float)
+        while float(np.linalg.norm(wb - wa)) > TIGHT_SEED:
+            wm = 0.5 * (wa + wb)
+            rm = self.analyse(wm)
+            if rm is None:
+                return None
+            if rm.stable:
+                wa = wm
+            else:
+                wb = wm
+        return wa, wb
 
     def _seed_try(self, wa, wb, ra, rb):
         omega = rb.omega
@@ -833,9 +859,16 @@ def _trace_seeds(tracer, seeds, lines, traced, progress, t_start) -> int:
                     continue
             else:
                 v0 = item  # a real curve started where a complex branch met the real axis
-            eq0 = v0.data["eq"]
-            if any(_distance_to_polyline(v0.w[None, :2], line)[0] < DUPLICATE and _same_curve(curve, v0, eq0.kind)
-                   for line, curve in zip(lines["all"], traced)):
+            on = _traced_under(v0, lines, traced)
+            if on and isinstance(item, tuple) and all(_covered_beside(curve, v0) for curve in on):
+                # the seed's verdict change is not that curve's, which is covered there (another
+                # exponent unstable): the boundary is a nearly coincident curve of that other
+                # exponent, which the seed missed for the one unstable at its far end
+                tight = tracer.tighten(wa, wb)
+                v0 = None if tight is None else tracer.seed(*tight)
+                if v0 is None or _traced_under(v0, lines, traced):
+                    continue
+            elif on:
                 continue  # the seed converged onto a curve already traced
             eq, verts, ends = tracer.trace(v0)
             curve = (eq, verts, ends)
@@ -908,6 +941,28 @@ def _corner_seeds(verts, status) -> list:
             continue  # only where the covered vertex was itself certified so
         out.append((tuple(free.w[:2]), tuple(covered.w[:2])))
     return out
+
+
+def _traced_under(v0, lines, traced) -> list:
+    """The traced curves the solved seed ``v0`` lies on (within ``DUPLICATE``, the same zero set and mode)."""
+    kind = v0.data["eq"].kind
+    return [curve for line, curve in zip(lines["all"], traced)
+            if _distance_to_polyline(v0.w[None, :2], line)[0] < DUPLICATE and _same_curve(curve, v0, kind)]
+
+
+def _covered_beside(curve, v0) -> bool:
+    """Is the traced ``curve`` covered (inside another zone) at its vertex nearest ``v0``?
+
+    An uncertified vertex takes the status of its nearest certified one
+    along the curve, as in :func:`_pieces`.
+    """
+    verts = curve[1]
+    k = int(np.argmin([float(np.linalg.norm(v.w[:2] - v0.w[:2])) for v in verts]))
+    for j in sorted(range(len(verts)), key=lambda j: abs(j - k)):
+        status = verts[j].data.get("status", (None,))[0]
+        if status is not None:
+            return status == COVERED
+    return False
 
 
 def _nearest_vertex(verts, v0):
