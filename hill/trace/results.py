@@ -254,15 +254,23 @@ def _crossing_count(a, b, polylines) -> np.ndarray:
     return count
 
 
-def _distance_to_polyline(points, line) -> np.ndarray:
-    if len(line) == 1:
-        return np.linalg.norm(points - line[0], axis=1)
+def _segment_distances(points, line):
+    """Distances of ``points`` (p, 2) to each segment of the polyline ``line`` (m+1, 2), and where they fall.
+
+    Returns ``(d, t)``, both (p, m): the distance to segment ``j`` and the
+    fraction along it of the nearest point.
+    """
     a, b = line[:-1], line[1:]
     ab = b - a
     denom = np.maximum((ab**2).sum(axis=1), 1e-300)
     t = np.clip(((points[:, None, :] - a[None]) * ab[None]).sum(axis=2) / denom[None], 0, 1)
-    proj = a[None] + t[..., None] * ab[None]
-    return np.linalg.norm(points[:, None, :] - proj, axis=2).min(axis=1)
+    return np.linalg.norm(points[:, None, :] - (a[None] + t[..., None] * ab[None]), axis=2), t
+
+
+def _distance_to_polyline(points, line) -> np.ndarray:
+    if len(line) == 1:
+        return np.linalg.norm(points - line[0], axis=1)
+    return _segment_distances(points, line)[0].min(axis=1)
 
 
 #: Curves ending on the domain edge are extended this far beyond it (unit

@@ -19,7 +19,7 @@ from ..sweep import CROSSINGS, SerialExecutor, _die_with_parent, check_method, d
 from .curve import BoundaryEquation, FollowSettings, correct, follow, follow_branch
 from .operator import HillOperator
 from .probe import Probe
-from .results import (Boundary, BoundaryList, _crossing_count, _distance_to_polyline, _extend_ends,
+from .results import (Boundary, BoundaryList, _crossing_count, _distance_to_polyline, _extend_ends, _segment_distances,
                       _parity_verdict, scan_edges)
 
 __all__ = ["TraceSettings", "trace_boundaries"]
@@ -204,7 +204,9 @@ class _Tracer:
         return None
 
     def tighten(self, wa, wb):
-        """The seed edge ``wa`` (stable) - ``wb`` (unstable) bisected on the verdict to ``TIGHT_SEED``; None if an analysis fails.
+        """The seed edge ``wa`` (stable) - ``wb`` (unstable), bisected on the verdict to ``TIGHT_SEED``.
+
+        None if an analysis fails.
 
         At the unstable end of so short a bracket only the exponent whose
         crossing changes the verdict there is unstable: the seed then starts
@@ -981,12 +983,9 @@ def _vertex_beside(verts, v0):
     """
     if len(verts) == 1:
         return verts[0]
-    pts = np.array([v.w[:2] for v in verts])
-    a, b = pts[:-1], pts[1:]
-    ab = b - a
-    t = np.clip(((v0.w[:2] - a) * ab).sum(axis=1) / np.maximum((ab**2).sum(axis=1), 1e-300), 0, 1)
-    m = int(np.argmin(np.linalg.norm(v0.w[:2] - (a + t[:, None] * ab), axis=1)))
-    return verts[m] if t[m] <= 0.5 else verts[m + 1]
+    d, t = _segment_distances(np.asarray(v0.w[:2], float)[None], np.array([v.w[:2] for v in verts]))
+    m = int(np.argmin(d[0]))
+    return verts[m] if t[0, m] <= 0.5 else verts[m + 1]
 
 
 def _runs(index):
@@ -1014,11 +1013,7 @@ def _self_runs(poly):
     if n < 3:
         return []
     arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(poly, axis=0), axis=1))])
-    a, b = poly[:-1], poly[1:]
-    ab = b - a
-    t = np.clip(((poly[:, None, :] - a[None]) * ab[None]).sum(axis=2) / np.maximum((ab**2).sum(axis=1), 1e-300)[None],
-                0, 1)
-    d = np.linalg.norm(poly[:, None, :] - (a[None] + t[..., None] * ab[None]), axis=2)  # (vertex, segment)
+    d = _segment_distances(poly, poly)[0]  # (vertex, segment)
     earlier = arc[1:][None, :] <= arc[:, None] - SELF_GAP  # segment m ends SELF_GAP before vertex j
     d = np.where(earlier, d, np.inf)
     out = []
@@ -1030,7 +1025,7 @@ def _self_runs(poly):
 
 
 def _runs_together(poly, run) -> bool:
-    """Is the run of vertices of ``poly`` (each within ``SHARED`` of another curve) a stretch where the two run together?
+    """Do the vertices ``run`` of ``poly`` (each within ``SHARED`` of another curve) run together with it?
 
     At least ``RUN_VERTICES`` vertices and ``SELF_GAP`` of arc length.
     """
@@ -1039,7 +1034,7 @@ def _runs_together(poly, run) -> bool:
 
 
 def _one_boundary(tracer, w, t, line, own, bounding):
-    """Are the part ``own`` of a curve at its point ``w`` (unit tangent ``t``) and the part ``line`` beside it one boundary?
+    """Are the part ``own`` of a curve at ``w`` (unit tangent ``t``) and the part ``line`` beside it one boundary?
 
     For a curve that comes back along itself (:func:`_self_runs`).  Decided
     by two full analyses, ``SIDE_STEP`` either side of ``own`` along its
