@@ -34,3 +34,18 @@ def real_number(value, name: str, *, positive: bool = False) -> float:
     if not math.isfinite(out) or (positive and out <= 0.0):
         raise ValueError(f"{name} must be {kind} finite number, got {value!r}")
     return out
+
+
+def positive_float(value, name: str) -> float:
+    """``float(value)``, or a ValueError naming ``name`` unless it is finite and above zero.
+
+    Looser than :func:`real_number`: anything ``float`` takes (a numeric
+    string included) is accepted, as ``tol`` always has been.
+    """
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a positive number, got {value!r}") from None
+    if not (np.isfinite(x) and x > 0):
+        raise ValueError(f"{name} must be a positive number, got {value!r}")
+    return x

@@ -34,14 +34,14 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from ._checks import positive_float
 from ._threads import blas_threads_for
 from .correction import full_coefficients
-from .hill_matrix import PENCIL_LU_MAX_CONDITION, REAL_BASIS_IMAG_TOL, _exponential_rows, _real_cols, _real_rows
-from .hill_matrix import block_toeplitz
-from .result import ConvergenceWarning, FloquetResult
+from .hill_matrix import PENCIL_LU_MAX_CONDITION, _exponential_rows, _real_basis, block_toeplitz
+from .result import ConvergenceWarning
 from .selection import CENTRAL_RADIUS, _greedy, harmonic_energy
-from .solver import (BALANCE_MIN_DOF, MIN_HARMONICS, STRUCTURED_MIN_STATE, _adaptive, _check_scale,
-                     _checked_tol, _finish_many, _max_harmonics, _result, _unconverged_message, _warm_start,
+from .solver import (BALANCE_MIN_DOF, MIN_HARMONICS, STRUCTURED_MIN_STATE, _adaptive, _check_scale, _tick,
+                     _finish_many, _max_harmonics, _result, _unconverged_message, _warm_start,
                      analyze)
 from .system import PeriodicSystem
 
@@ -134,7 +134,7 @@ def analyze_many(systems, tol: float = 1e-10, *, guess=None, max_harmonics: int 
     for i, s in enumerate(systems):
         if not isinstance(s, PeriodicSystem):
             raise ValueError(f"systems[{i}] must be a hill.PeriodicSystem, got {type(s).__name__}")
-    tol = _checked_tol(tol)
+    tol = positive_float(tol, "tol")
     if guess is None:
         guess = [None] * len(systems)
     else:
@@ -161,7 +161,6 @@ def analyze_many(systems, tol: float = 1e-10, *, guess=None, max_harmonics: int 
             alone.append(i)
         else:
             results[i] = plan.result
-    missed = []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ConvergenceWarning)
         for i in sorted(alone):
@@ -188,7 +187,6 @@ class _Plan:
         self.coroutine = coroutine
         self.guess = guess
         self.request = next(coroutine)  # (N, previous level)
-        self.runs = 0
         self.result = None
         self.elapsed = 0.0
         self.timings: dict[str, float] = {}
@@ -373,15 +371,3 @@ def _solve_each(A, b):
             except np.linalg.LinAlgError:
                 pass
         return out
-
-
-def _real_basis(X, N: int, s: int):
-    """The stacked ``T^H X T`` as real arrays, and which of them are real to rounding."""
-    Xr = _real_rows(_real_cols(X, N, s), N, s)
-    scale = np.maximum(1.0, np.abs(Xr).max(axis=(1, 2)))
-    fine = np.abs(Xr.imag).max(axis=(1, 2)) <= REAL_BASIS_IMAG_TOL * scale
-    return np.ascontiguousarray(Xr.real), fine
-
-
-def _tick(timings, key, t0):
-    timings[key] = timings.get(key, 0.0) + time.perf_counter() - t0

@@ -35,6 +35,7 @@ import numpy as np
 import scipy.linalg
 from scipy.optimize import minimize_scalar
 
+from ._checks import positive_float
 from .hill_matrix import block_toeplitz
 from .result import ConvergenceWarning, FloquetResult
 from .solver import analyze
@@ -524,8 +525,8 @@ def forced_response(
     t_start = time.perf_counter()
     if not isinstance(system, PeriodicSystem):
         raise ValueError(f"system must be a hill.PeriodicSystem, got {type(system).__name__}")
-    tol = _positive_float(tol, "tol")
-    resonance_margin = _positive_float(resonance_margin, "resonance_margin")
+    tol = positive_float(tol, "tol")
+    resonance_margin = positive_float(resonance_margin, "resonance_margin")
     if floquet is not None and not isinstance(floquet, FloquetResult):
         raise ValueError(f"floquet must be a hill.FloquetResult, got {type(floquet).__name__}")
     n = system.n
@@ -663,14 +664,6 @@ def _resonance_message(r: ForcedResponse, singular: bool) -> str:
     )
 
 
-def _positive_float(value, name: str) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a positive number, got {value!r}") from None
-    if not (np.isfinite(x) and x > 0):
-        raise ValueError(f"{name} must be a positive number, got {value!r}")
-    return x
 
 
 def driveline_forced_response(driveline, f0, **kw) -> ForcedResponse:

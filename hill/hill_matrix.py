@@ -208,13 +208,18 @@ def pencil_matrices(system: PeriodicSystem, N: int):
     return P0, Bh
 
 
+def _real_basis(X: np.ndarray, N: int, s: int):
+    """The stacked ``T^H X T`` (X of shape (P, R, R)) as real arrays, and which of them are real to rounding."""
+    Xr = _real_rows(_real_cols(X, N, s), N, s)
+    scale = np.maximum(1.0, np.abs(Xr).max(axis=(1, 2)))
+    fine = np.abs(Xr.imag).max(axis=(1, 2)) <= REAL_BASIS_IMAG_TOL * scale
+    return np.ascontiguousarray(Xr.real), fine
+
+
 def _real_or_none(X: np.ndarray, N: int, s: int):
     """``T^H X T`` as a real array, or None if it is not real to rounding."""
-    Xr = _real_rows(_real_cols(X, N, s), N, s)
-    scale = max(1.0, float(np.abs(Xr).max()))
-    if np.abs(Xr.imag).max() <= REAL_BASIS_IMAG_TOL * scale:
-        return Xr.real
-    return None
+    Xr, fine = _real_basis(X[None], N, s)
+    return Xr[0] if fine[0] else None
 
 
 def hill_spectrum(system: PeriodicSystem, N: int) -> HillSpectrum:

@@ -11,6 +11,7 @@ import scipy.linalg
 
 from .correction import (conditions_many, corrections_many, denominators_many, full_coefficients,
                          pencil_denominators)
+from ._checks import positive_float
 from ._threads import blas_threads_for
 from .hill_matrix import hill_spectrum
 from .result import ConvergenceWarning, FloquetResult, canonical_exponents, exponent_distance
@@ -1125,7 +1126,7 @@ def analyze(
     """
     if not isinstance(system, PeriodicSystem):
         raise ValueError(f"system must be a hill.PeriodicSystem, got {type(system).__name__}")
-    tol = _checked_tol(tol)
+    tol = positive_float(tol, "tol")
     if balance is None:
         balance = system.order == 2 and system.n >= BALANCE_MIN_DOF
     elif not isinstance(balance, (bool, np.bool_)):
@@ -1231,17 +1232,6 @@ def _warm_start(guess, system: PeriodicSystem, tol: float, max_harmonics: int, p
             raise ValueError(f"guess must be a positive integer or a FloquetResult of hill.analyze, got {guess!r}")
         guess = int(min(guess, max_harmonics))
     return start, guess
-
-
-def _checked_tol(tol) -> float:
-    """``tol`` as a positive finite float, or a ValueError."""
-    try:
-        tol = float(tol)
-    except (TypeError, ValueError):
-        raise ValueError(f"tol must be a positive number, got {tol!r}") from None
-    if not (np.isfinite(tol) and tol > 0):
-        raise ValueError(f"tol must be a positive number, got {tol!r}")
-    return tol
 
 
 def _check_scale(system: PeriodicSystem, N: int) -> None:

@@ -347,6 +347,7 @@ def _run_batch(factory, points, tol, options, parent_pid):
     batch.
     """
     from .batch import _batchable, analyze_many
+    from .solver import _unconverged_message, analyze
 
     if not set(options or {}) <= BATCH_OPTIONS or len(points) < 2:
         return None
@@ -373,8 +374,6 @@ def _run_batch(factory, points, tol, options, parent_pid):
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", ConvergenceWarning)
-                from .solver import analyze
-
                 first = analyze(systems[good[0]], tol=tol, **options)
                 rest = analyze_many([systems[i] for i in good[1:]], tol=tol,
                                     guess=[first if first.converged else None] * (len(good) - 1), **options)
@@ -382,8 +381,6 @@ def _run_batch(factory, points, tol, options, parent_pid):
             return None
         results = dict(zip(good, (first,) + rest))
     out = []
-    from .solver import _unconverged_message
-
     for i in range(len(points)):
         r = results.get(i)
         reason = reasons.get(i, "")
