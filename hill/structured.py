@@ -122,6 +122,32 @@ CLUSTER_SAFE_STEP = 0.3
 #: of its own.  Only speed depends on it: a wrong split fails the class check.
 PAIR_SPLIT = 10.0
 
+#: Two starts whose Newton runs crawl towards a near-double root converge
+#: linearly, at about half the error a step, to the pair's midpoint instead
+#: of its two roots.  This happens where a complex pair meets the real axis
+#: or the strip edge (a conjugate pair left both solved iterates as an exact
+#: mirror image, since Newton's method commutes with conjugation for a real
+#: system, and cannot reach two distinct real multipliers) and where two
+#: real multipliers are about to meet: on Fig. 4(d)'s -1 curves near f0 = 1
+#: and 4, in about 25 of the tracer's 850 analyses, which then ran out of
+#: iterations and went to the dense path at ten times the cost.  From the
+#: third step on, two iterating starts whose steps both shrank by less than
+#: this ratio, each the other's nearest (folded) within ``PAIR_REACH`` omega,
+#: are solved jointly: Rayleigh-Ritz on their two Newton vectors
+#: (:func:`_pair_steps`), which resolves the two roots where they are
+#: distinct, or returns the conjugate pair.  (At the second step a cold start
+#: from the mean system may still be finding its basin: the 9-DOF random
+#: system with constant mass lost two of its eighteen exponents when paired
+#: there.)  Only speed depends on it: a converging iteration contracts by
+#: 1e-2 or less a step.
+PAIR_STALL = 0.1
+
+#: ... when the two starts (the second shifted next to the first) lie within
+#: this fraction of omega: twice the band within which both members of a
+#: conjugate pair are solved (``hill.solver.SELF_CONJUGATE_BAND``), the
+#: farthest apart that the two sides of one line start.
+PAIR_REACH = 0.1
+
 #: A cluster's Ritz pairs go to its points by centroid distance plus value
 #: distance over this fraction of omega: copies of one class differ by one
 #: harmonic in centroid, near-degenerate classes by a few thousandths of
@@ -550,6 +576,75 @@ def _split_pairs(pairs, active, fin, ok, ritz, a, lam, omega, mirror):
     return fin
 
 
+def _pair_steps(chain, N, active, mirror, la, x0, xs, lam, y0, ys, step, a, prev):
+    """Joint steps of stalled pairs of starts (:data:`PAIR_STALL`); which positions were replaced, or None.
+
+    The iterating starts whose steps both shrank by less than
+    ``PAIR_STALL`` are paired, each with the other nearest it (folded:
+    ``lam_q + i m omega``) if that one is nearest it too and lies within
+    ``PAIR_REACH`` omega.  For each pair the second start's Newton vector is
+    shifted next to the first (``q'_k = q_{k+m}``), the problem is projected
+    on the two vectors (:func:`_rayleigh_ritz`), and the two Ritz pairs
+    nearest the pair's mean go to the members, each to the nearer one (the
+    second's shifted back).  Overwrites ``lam``, ``y0``, ``ys`` and ``step``
+    for them.
+    """
+    omega, K, n = chain.omega, 2 * N + 1, chain.n
+    stuck = np.flatnonzero(np.isfinite(prev) & (a > PAIR_STALL * prev)
+                           & ~np.isin(active, np.fromiter(mirror, int, len(mirror))))
+    if stuck.size < 2:
+        return None
+    diff = la[stuck][:, None] - la[stuck][None, :]
+    shift = np.round(diff.imag / omega)
+    dist = np.abs(diff - 1j * omega * shift)
+    np.fill_diagonal(dist, np.inf)
+    nearest = np.argmin(dist, axis=1)
+    pairs = [(int(stuck[u]), int(stuck[v]), int(shift[u, v])) for u, v in enumerate(nearest)
+             if u < v and nearest[v] == u and dist[u, v] <= PAIR_REACH * omega and abs(shift[u, v]) < K]
+    if not pairs:
+        return None
+    X = _join(x0, xs, N)
+    bases = []
+    for pi, pj, m in pairs:
+        xj = np.zeros((K, n), complex)
+        lo, hi = max(0, -m), min(K, K - m)  # q'_k = q_{k+m} inside the truncation
+        xj[lo:hi] = X[lo + m:hi + m, :, pj]
+        bases.append(np.stack([X[:, :, pi], xj], axis=-1).reshape(K * n, 2))
+    Bs = np.stack(bases)
+    if not np.all(np.isfinite(Bs)):
+        return None
+    Zq, _ = np.linalg.qr(Bs)
+    try:
+        theta, cvec = _rayleigh_ritz(chain, N, Zq)
+    except np.linalg.LinAlgError:
+        return None
+    replaced = np.zeros(active.size, dtype=bool)
+    for b, (pi, pj, m) in enumerate(pairs):
+        old = np.array([la[pi], la[pj] + 1j * m * omega])
+        ok = np.flatnonzero(np.isfinite(theta[b]))
+        near = ok[np.argsort(np.abs(theta[b, ok] - old.mean()), kind="stable")[:2]]
+        if near.size < 2:
+            continue
+        t = theta[b, near]
+        if abs(t[1] - old[0]) + abs(t[0] - old[1]) < abs(t[0] - old[0]) + abs(t[1] - old[1]):
+            near, t = near[::-1], t[::-1]
+        Y = (Zq[b] @ cvec[b][:, near]).reshape(K, n, 2)
+        Y = Y / np.linalg.norm(Y.reshape(K * n, 2), axis=0)
+        back = np.zeros((K, n), complex)  # the second vector shifted back by -m
+        lo, hi = max(0, m), min(K, K + m)
+        back[lo:hi] = Y[lo - m:hi - m, :, 1]
+        back /= max(np.linalg.norm(back), np.finfo(float).tiny)
+        for p, value, vec in ((pi, theta[b, near[0]], Y[:, :, 0]), (pj, theta[b, near[1]] - 1j * m * omega, back)):
+            g = active[p]
+            step[p] = value - la[p]
+            lam[g] = value
+            y0[g] = vec[N]
+            ys[:, 0, g] = vec[N + 1:]
+            ys[:, 1, g] = vec[N - 1::-1]
+            replaced[p] = True
+    return replaced if replaced.any() else None
+
+
 def _gather(f, idx):
     """Factors of the batch entries ``idx`` (a new batch, copied)."""
     out = {"N": f["N"]}
@@ -727,6 +822,11 @@ def _solve_structured(chain: Chain, N: int, lam, Q, tol, clusters, pairs=()) -> 
                                  scale=CLUSTER_MATCH_SCALE * omega)
         a = np.abs(step)
         prev = last[active]
+        if it >= 3:
+            paired = _pair_steps(chain, N, active, mirror, la, x0, xs, lam, y0, ys, step, a, prev)
+            if paired is not None:
+                a = np.abs(step)
+                ritz = paired if ritz is None else ritz | paired
         # the next step, bounded by the last reduction ratio applied once
         # more, e_k^2 / e_{k-1} (an over-estimate while convergence is quadratic)
         predicted = np.where(np.isfinite(prev) & (a <= QUADRATIC_RATIO * prev), a**2 / prev, np.inf)

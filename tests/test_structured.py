@@ -363,3 +363,34 @@ def test_conjugate_pair_near_the_real_axis_is_split_after_one_newton_step(monkey
     assert wrapped_error(split.exponents, whole.exponents, s.omega) <= split.error_estimate + whole.error_estimate
     ref = floquet_ref.analyze(s)
     assert wrapped_error(split.exponents, ref.exponents, s.omega) <= split.error_estimate + ref.error_estimate
+
+
+def test_two_negative_multipliers_about_to_meet_are_solved_jointly(monkeypatch):
+    # Fig. 4(d) on its -1 boundary near f0 = 1 (6.51 deg), warm from 0.01 deg
+    # away: two real negative multipliers, 1.4e-3 apart at the start and
+    # 1.6e-5 apart at the point (about to meet and leave the line as a
+    # complex pair).  Separate Newton runs from those starts crawl towards
+    # the near-double root (steps shrinking by less than PAIR_STALL) and
+    # stop unconverged, and the dense path decided; the joint step on the
+    # two Newton vectors must resolve both on the structured path.
+    import hill.structured as structured
+
+    fac = driveline_factory(c_d=0.004)
+    f0, deg = 1.0020340648609785, 6.509859190982164
+    prev = hill.analyze(fac(f0, deg + 0.01), tol=1e-8)
+    s = fac(f0, deg)
+    dense = hill.analyze(s, tol=1e-8, solver="dense")
+
+    def at_minus_one(r):  # exponents whose multipliers are real and negative (to 1e-9 omega)
+        im = np.mod(r.exponents.imag, r.omega) - 0.5 * r.omega
+        return np.sort(r.exponents.real[np.abs(im) < 1e-9 * r.omega])
+
+    before, after = at_minus_one(prev), at_minus_one(dense)
+    assert before.size == after.size == 2 and 1e-3 < np.ptp(before) and np.ptp(after) < 2e-5
+    warm = hill.analyze(s, tol=1e-8, guess=prev)
+    assert warm.info["eigensolvers"] == ["structured"]
+    _agree(warm, dense, floquet_ref.analyze(s, tol=1e-8), s.omega)
+    np.testing.assert_allclose(at_minus_one(warm), after, atol=warm.error_estimate + dense.error_estimate)
+    # without the joint step the same start stalls and the dense path decides
+    monkeypatch.setattr(structured, "PAIR_STALL", np.inf)
+    assert hill.analyze(s, tol=1e-8, guess=prev).info["eigensolvers"] != ["structured"]
