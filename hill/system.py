@@ -85,12 +85,23 @@ ANCHOR_FRACTION = 0.25
 
 
 def _frobenius_sum(D: np.ndarray) -> float:
-    """``sum_h |D_h|_F``, computed on ``D / max |D|`` so that tiny entries do not underflow."""
-    scale = float(np.max(np.abs(D))) if D.size else 0.0
+    """``sum_h |D_h|_F``, without underflow of tiny entries.
+
+    The moduli are squared as they are when the largest lies within
+    ``1e+-100`` (what a square then loses to underflow is below ``1e-150``
+    times the largest, far under its rounding); otherwise they are scaled
+    by the largest first.
+    """
+    if D.size == 0:
+        return 0.0
+    a = np.abs(D)
+    scale = float(a.max())
     if not (scale > 0 and math.isfinite(scale)):
         return scale  # 0.0 (identical), or inf / nan (no certificate)
-    Ds = D / scale
-    return scale * float(np.sqrt((Ds.real**2 + Ds.imag**2).sum(axis=(1, 2))).sum())
+    if not 1e-100 <= scale <= 1e100:
+        a = a / scale
+        return scale * float(np.sqrt((a * a).sum(axis=(1, 2))).sum())
+    return float(np.sqrt((a * a).sum(axis=(1, 2))).sum())
 
 
 def _floor_from_anchors(Mc: np.ndarray) -> float:
@@ -223,7 +234,7 @@ def _pad(coef: np.ndarray, H: int) -> np.ndarray:
 def _trim(coef: np.ndarray) -> np.ndarray:
     """Drop outer harmonics that are exactly zero."""
     H = (coef.shape[0] - 1) // 2
-    while H > 0 and not (np.any(coef[0]) or np.any(coef[-1])):
+    while H > 0 and not (coef[0].any() or coef[-1].any()):
         coef = coef[1:-1]
         H -= 1
     return coef

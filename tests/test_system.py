@@ -1,5 +1,6 @@
 """PeriodicSystem: construction, evaluation and validation."""
 
+import math
 import numpy as np
 import pytest
 
@@ -340,3 +341,19 @@ def test_mean_trace_of_a_nearly_singular_mass_matches_the_closed_form(a):
     s = hill.PeriodicSystem.from_fourier(1.0, M={0: [[1.0]], 1: ([[a]], [[0.0]])}, C=[[c]], K=[[1.0]])
     exact = -c / np.sqrt(1.0 - a * a)
     assert abs(s.mean_trace() - exact) <= 1e-14 * abs(exact)
+
+
+@pytest.mark.parametrize("size", [1e-300, 1e-200, 1e-120, 1.0, 1e120, 1e250])
+def test_anchor_distance_is_the_sum_of_frobenius_norms_at_every_scale(size):
+    """``sum_h |D_h|_F`` of the anchor test against numpy's norm of a unit matrix, scaled exactly by a power of two."""
+    from hill.system import _frobenius_sum
+
+    rng = np.random.default_rng(3)
+    E = rng.standard_normal((3, 4, 4)) + 1j * rng.standard_normal((3, 4, 4))
+    exact = float(np.sum(np.linalg.norm(E, axis=(1, 2))))
+    scale = 2.0 ** round(math.log2(size))  # scaling by a power of two is exact
+    # the squares of the scaled entries underflow or overflow at the ends of this
+    # range; the sum must not: relative error at the rounding of a few dozen terms
+    assert _frobenius_sum(E * scale) == pytest.approx(exact * scale, rel=1e-14)
+    assert _frobenius_sum(np.zeros((3, 4, 4), complex)) == 0.0
+    assert _frobenius_sum(np.full((3, 4, 4), np.inf + 0j)) == np.inf

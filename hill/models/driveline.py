@@ -848,12 +848,12 @@ class Driveline:
         with np.errstate(over="ignore", invalid="ignore"):
             R = (np.outer(f0**powers, mono).ravel() @ B).reshape(3, 3, N_DOF, N_DOF)
             omega = 2.0 * f0
-        if not (np.all(np.isfinite(R)) and math.isfinite(omega)):
+        if not (np.isfinite(R).all() and math.isfinite(omega)):
             raise ValueError(f"f0 = {f0!r} is too large: the driveline's coefficients overflow")
         # X(t) = X0 + Xc cos + Xs sin: harmonics +-1 are (Xc -+ i Xs) / 2
         X = np.empty((3, 3, N_DOF, N_DOF), complex)
         X[:, 1] = R[:, 0]
-        _write_real_harmonic(np.moveaxis(X, 1, 0), 1, 1, R[:, 1], R[:, 2])  # a view: harmonics first
+        _write_real_harmonic(X.transpose(1, 0, 2, 3), 1, 1, R[:, 1], R[:, 2])  # a view: harmonics first
         omega = PeriodicSystem._check_omega(omega)
         return PeriodicSystem._from_exponential(omega, {"M": X[0], "C": X[1], "K": X[2]})
 
