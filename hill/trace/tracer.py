@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import sys
@@ -793,25 +794,19 @@ def trace_boundaries(
                 seeds += missing
                 repaired += len(missing)
                 lost_seeds += _trace_seeds(tracer, missing, lines, traced, progress, t_start)
+        t_trace = time.perf_counter() - t_start - t_scan
+        boundaries = []
+        for eq, verts, ends in traced:
+            pieces, status = _pieces(verts, ends)
+            closed = ends == ("closed", "closed") and len(pieces) == 1 and len(pieces[0][0]) == len(verts)
+            for idx, piece_ends in pieces:
+                vs = [verts[i] for i in idx]
+                boundaries.append(_boundary(eq, vs, [status[i] for i in idx], piece_ends, closed, origin, scale))
+        boundaries = _labelled(boundaries, labeler, factory, tracer.executor)
     finally:
         if own:
             executor.shutdown(wait=True, cancel_futures=True)
-    t_trace = time.perf_counter() - t_start - t_scan
 
-    boundaries = []
-    label_fn = labeler or getattr(factory, "label", None)
-    for eq, verts, ends in traced:
-        pieces, status = _pieces(verts, ends)
-        closed = ends == ("closed", "closed") and len(pieces) == 1 and len(pieces[0][0]) == len(verts)
-        for idx, piece_ends in pieces:
-            vs = [verts[i] for i in idx]
-            b = _boundary(eq, vs, [status[i] for i in idx], piece_ends, closed, origin, scale)
-            if label_fn is not None:
-                try:
-                    b = b.with_label(label_fn(b))
-                except Exception as exc:  # a labelling problem must not lose the curves
-                    warnings.warn(f"could not label a boundary: {exc}", RuntimeWarning, stacklevel=2)
-            boundaries.append(b)
     # what the classifier will see: the returned curves, ends on the domain edge extended
     unit = [_extend_ends((b.points - origin) / scale) for b in boundaries]
     unexplained = len(_unexplained_edges(scan, unit))
@@ -822,6 +817,34 @@ def trace_boundaries(
             "parity_seeds": repaired, "unexplained_edges": unexplained}
     return BoundaryList(boundaries, scan, (x0, x1), (y0, y1), scan.evaluations + probe.evaluations, timings,
                         {**asdict(settings), "method": method, "tol": tol, **options}, info)
+
+
+def _labelled(boundaries, labeler, factory, executor) -> list:
+    """The boundaries with their labels: ``labeler``'s here, or the factory's ``label`` on the executor.
+
+    A factory's labels each analyse the system at the curve's root (a
+    cold analysis of some 15 ms for the driveline), so they run on the pool
+    when there is one (the factory is picklable: the scan ran there); a
+    ``labeler`` may be a local function and runs in this process.  A
+    labelling problem must not lose the curves: it leaves that curve
+    unlabelled, with a warning.
+    """
+    label = labeler or getattr(factory, "label", None)
+    if label is None:
+        return boundaries
+    if labeler is None and executor is not None and len(boundaries) > 1:
+        futures = [executor.submit(label, b) for b in boundaries]
+        results = (f.result for f in futures)
+    else:
+        results = (functools.partial(label, b) for b in boundaries)
+    out = []
+    for b, get in zip(boundaries, results):
+        try:
+            out.append(b.with_label(get()))
+        except Exception as exc:
+            warnings.warn(f"could not label a boundary: {exc}", RuntimeWarning, stacklevel=3)
+            out.append(b)
+    return out
 
 
 def _trace_seeds(tracer, seeds, lines, traced, progress, t_start) -> int:
