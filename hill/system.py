@@ -638,12 +638,14 @@ class PeriodicSystem:
         return lower if (np.isfinite(upper) and lower > 0 and upper / lower <= MAX_MASS_CONDITION) else 0.0
 
     # ------------------------------------------------------------- properties
-    @property
+    # n, state_dim and bandwidth are read in every inner loop of the solvers:
+    # kept once computed (the coefficients are read-only)
+    @cached_property
     def n(self) -> int:
         """Degrees of freedom (second order) or state dimension (first order)."""
         return next(iter(self.coefficients.values())).shape[1]
 
-    @property
+    @cached_property
     def state_dim(self) -> int:
         """Dimension of the first-order state: ``2n`` or ``n``."""
         return 2 * self.n if self.order == 2 else self.n
@@ -653,7 +655,7 @@ class PeriodicSystem:
         """Period ``T = 2 pi / omega`` of the coefficients."""
         return 2.0 * np.pi / self.omega
 
-    @property
+    @cached_property
     def bandwidth(self) -> int:
         """Highest harmonic present in any coefficient."""
         return max((c.shape[0] - 1) // 2 for c in self.coefficients.values())
