@@ -735,3 +735,37 @@ def test_fig5b_notch_side_traced_where_its_seeds_land_on_a_covered_curve():
     assert reference == [True, True, True, False, False, False, False]
     x, y = np.array(pts).T
     assert bl.unstable(x, y).tolist() == reference
+
+
+def test_bracket_analyses_prefetched_on_the_pool_leave_every_status_and_count_unchanged(monkeypatch):
+    # The statuses' bracket analyses are found by a recording pass and run on
+    # the pool together (hill.trace.tracer._Tracer.prefetch_statuses); the
+    # statuses worked out afterwards must be those of the plain sequential
+    # pass, from the same number of analyses (the recording must neither
+    # leave a trace on a vertex nor ask for an analysis the statuses would
+    # not), and on the Mathieu window (undamped: bracketed vertices near the
+    # Jordan blocks) there must be some to prefetch.
+    from concurrent.futures import ProcessPoolExecutor
+
+    import hill.trace.tracer as tracer_mod
+
+    prefetched = []
+    original = tracer_mod._Tracer.prefetch_statuses
+
+    def counting(self, eq, verts, rounds=2):
+        before = self.probe.evaluations
+        original(self, eq, verts, rounds)
+        prefetched.append(self.probe.evaluations - before)
+
+    monkeypatch.setattr(tracer_mod._Tracer, "prefetch_statuses", counting)
+    with ProcessPoolExecutor(2) as ex:
+        fetched = trace_boundaries(MathieuFactory(), Q_RANGE, A_RANGE, executor=ex)
+    monkeypatch.setattr(tracer_mod._Tracer, "prefetch_statuses", lambda self, eq, verts, rounds=2: None)
+    with ProcessPoolExecutor(2) as ex:
+        plain = trace_boundaries(MathieuFactory(), Q_RANGE, A_RANGE, executor=ex)
+    assert sum(prefetched) > 0
+    assert fetched.evaluations == plain.evaluations
+    assert len(fetched) == len(plain)
+    for a, b in zip(fetched, plain):
+        np.testing.assert_array_equal(a.points, b.points)
+        np.testing.assert_array_equal(a.certified, b.certified)

@@ -109,6 +109,10 @@ class Probe:
             self._starts.add(key, result)
         self._memo[key] = result
 
+    def __contains__(self, key) -> bool:
+        """Whether the point ``(x, y)`` is analysed and kept."""
+        return (float(key[0]), float(key[1])) in self._memo
+
     def __call__(self, x: float, y: float):
         """The result at ``(x, y)`` (None if the system or its analysis raised)."""
         key = (float(x), float(y))

@@ -167,13 +167,43 @@ class _Tracer:
         self.factorisations = 0
         self.systems = 0
         self.executor, self.workers = None, 1  # batches of full analyses run there when set
+        self._recording = None  # a list while prefetch_statuses records the analyses wanted
 
     def point(self, w):
         p = self.origin + self.scale * np.asarray(w[:2], float)
         return float(p[0]), float(p[1])
 
     def analyse(self, w):
+        if self._recording is not None and self.point(w) not in self.probe:
+            self._recording.append(w)
+            raise _Missing
         return self.probe(*self.point(w))
+
+    def prefetch_statuses(self, eq, verts, rounds: int = 2) -> None:
+        """Run on the executor, in parallel, the analyses that the statuses of ``verts`` will ask for.
+
+        Each round works every status out as far as the analyses kept allow,
+        recording the first one missing (a bracket side, where the vertex's
+        own analysis does not certify it), and analyses those together;
+        what a later round would still need is left to :meth:`status`.  The
+        statuses computed after are the same: only where the analyses run
+        changes.
+        """
+        if self.executor is None:
+            return
+        for _ in range(rounds):
+            self._recording = wanted = []
+            try:
+                for v in verts:
+                    try:
+                        self.status(eq, v)
+                    except _Missing:
+                        pass
+            finally:
+                self._recording = None
+            if not wanted:
+                return
+            self.analyse_many(wanted)
 
     def analyse_many(self, ws) -> None:
         """Full analyses of many unit points at once, on the executor (kept by the probe)."""
@@ -513,10 +543,12 @@ class _Tracer:
         """Statuses from the submitted analyses, then the vertices between disagreeing ones and the corners."""
         idx, pending = handle
         self.probe.collect(pending)
+        self.prefetch_statuses(eq, [verts[i] for i in idx])
         for i in idx:
             self.status(eq, verts[i])
         between = _between_disagreeing(idx, verts)
         self.analyse_many([verts[i].w for i in between])
+        self.prefetch_statuses(eq, [verts[i] for i in between])
         for i in between:
             self.status(eq, verts[i])
         self._refine_corners(eq, verts)
@@ -579,6 +611,10 @@ class _Tracer:
         nv = eq.rebordered(nv, eq.borders_from(nv, borders))
         eq.jacobian(nv)
         return nv
+
+
+class _Missing(Exception):
+    """An analysis :meth:`_Tracer.prefetch_statuses` records instead of running."""
 
 
 def _between_disagreeing(idx, verts) -> list:
