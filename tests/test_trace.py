@@ -752,15 +752,15 @@ def test_bracket_analyses_prefetched_on_the_pool_leave_every_status_and_count_un
     prefetched = []
     original = tracer_mod._Tracer.prefetch_statuses
 
-    def counting(self, eq, verts, rounds=2):
+    def counting(self, items, rounds=2):
         before = self.probe.evaluations
-        original(self, eq, verts, rounds)
+        original(self, items, rounds)
         prefetched.append(self.probe.evaluations - before)
 
     monkeypatch.setattr(tracer_mod._Tracer, "prefetch_statuses", counting)
     with ProcessPoolExecutor(2) as ex:
         fetched = trace_boundaries(MathieuFactory(), Q_RANGE, A_RANGE, executor=ex)
-    monkeypatch.setattr(tracer_mod._Tracer, "prefetch_statuses", lambda self, eq, verts, rounds=2: None)
+    monkeypatch.setattr(tracer_mod._Tracer, "prefetch_statuses", lambda self, items, rounds=2: None)
     with ProcessPoolExecutor(2) as ex:
         plain = trace_boundaries(MathieuFactory(), Q_RANGE, A_RANGE, executor=ex)
     assert sum(prefetched) > 0

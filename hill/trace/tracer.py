@@ -179,8 +179,8 @@ class _Tracer:
             raise _Missing
         return self.probe(*self.point(w))
 
-    def prefetch_statuses(self, eq, verts, rounds: int = 2) -> None:
-        """Run on the executor, in parallel, the analyses that the statuses of ``verts`` will ask for.
+    def prefetch_statuses(self, items, rounds: int = 2) -> None:
+        """Run on the executor, in parallel, the analyses that the statuses of ``items`` (``(eq, vertex)``) will ask for.
 
         Each round works every status out as far as the analyses kept allow,
         recording the first one missing (a bracket side, where the vertex's
@@ -194,7 +194,7 @@ class _Tracer:
         for _ in range(rounds):
             self._recording = wanted = []
             try:
-                for v in verts:
+                for eq, v in items:
                     try:
                         self.status(eq, v)
                     except _Missing:
@@ -514,10 +514,6 @@ class _Tracer:
             return (CERTIFIED, bound)
         return (COVERED, math.nan) if not verdicts[0] else (UNVERIFIED, math.nan)
 
-    def certify(self, eq, verts):
-        """Certify a traced curve's vertices (see :meth:`status`), blocking."""
-        self.certify_finish(eq, verts, self.certify_submit(verts))
-
     def certify_submit(self, verts):
         """Start the full analyses at every ``certify_every``-th vertex and the ends; a handle.
 
@@ -540,43 +536,58 @@ class _Tracer:
         return idx, self.probe.submit([self.point(verts[i].w) for i in idx], self.executor, self.workers)
 
     def certify_finish(self, eq, verts, handle):
-        """Statuses from the submitted analyses, then the vertices between disagreeing ones and the corners."""
+        """Statuses from the submitted analyses, then of the vertices between disagreeing ones.
+
+        The corners are refined after, for all the curves of a pass
+        together (:meth:`refine_corners`).
+        """
         idx, pending = handle
         self.probe.collect(pending)
-        self.prefetch_statuses(eq, [verts[i] for i in idx])
+        self.prefetch_statuses([(eq, verts[i]) for i in idx])
         for i in idx:
             self.status(eq, verts[i])
         between = _between_disagreeing(idx, verts)
         self.analyse_many([verts[i].w for i in between])
-        self.prefetch_statuses(eq, [verts[i] for i in between])
+        self.prefetch_statuses([(eq, verts[i]) for i in between])
         for i in between:
             self.status(eq, verts[i])
-        self._refine_corners(eq, verts)
 
-    def _refine_corners(self, eq, verts) -> None:
-        """Refine each step between a covered and an uncovered vertex (in place).
+    def refine_corners(self, curves) -> None:
+        """Refine each step between a covered and an uncovered vertex of the curves ``(eq, verts)`` (in place).
 
-        The curve is cut where it enters another zone; on a long straight
+        A curve is cut where it enters another zone; on a long straight
         step that cut would leave a gap of the step's length.  Points of
         the curve are inserted (corrected onto it across the chord where the
         covering exponent is predicted to cross, :meth:`_corner_fraction`)
         and certified until the covered and uncovered vertices lie within
-        :data:`CORNER_RESOLUTION` of each other.
+        :data:`CORNER_RESOLUTION` of each other.  The curves advance
+        together, one inserted point each a round, so that the rounds'
+        analyses run on the executor as one batch.
         """
-        i = 0
-        while i < len(verts) - 1:
-            a, b = verts[i], verts[i + 1]
-            sa, sb = (v.data.get("status", (None,))[0] for v in (a, b))
-            if None in (sa, sb) or (sa == COVERED) == (sb == COVERED) or \
-                    np.linalg.norm(b.w[:2] - a.w[:2]) <= CORNER_RESOLUTION:
-                i += 1
-                continue
-            mid = self._midpoint(eq, a, b, self._corner_fraction(a, b, sa == COVERED))
-            if mid is None:
-                i += 1
-                continue
-            self.status(eq, mid)
-            verts.insert(i + 1, mid)
+        cursor = [0] * len(curves)
+        while True:
+            inserted = []
+            for c, (eq, verts) in enumerate(curves):
+                i = cursor[c]
+                while i < len(verts) - 1:
+                    a, b = verts[i], verts[i + 1]
+                    sa, sb = (v.data.get("status", (None,))[0] for v in (a, b))
+                    if not (None in (sa, sb) or (sa == COVERED) == (sb == COVERED)
+                            or np.linalg.norm(b.w[:2] - a.w[:2]) <= CORNER_RESOLUTION):
+                        mid = self._midpoint(eq, a, b, self._corner_fraction(a, b, sa == COVERED))
+                        if mid is not None:
+                            inserted.append((c, i, mid))
+                            break
+                    i += 1
+                cursor[c] = i
+            if not inserted:
+                return
+            self.analyse_many([mid.w for _, _, mid in inserted])
+            self.prefetch_statuses([(curves[c][0], mid) for c, _, mid in inserted])
+            for c, i, mid in inserted:
+                eq, verts = curves[c]
+                self.status(eq, mid)
+                verts.insert(i + 1, mid)  # the cursor stays: the step to the new point is checked next
 
     def _corner_fraction(self, a, b, a_covered: bool) -> float:
         """Where along ``a``-``b`` the covering exponent crosses, by regula falsi on its real part.
@@ -940,9 +951,11 @@ def _trace_seeds(tracer, seeds, lines, traced, progress, t_start) -> int:
                 sys.stderr.write(f"trace: {len(verts)} points ({eq.kind}), ends {ends}, "
                                  f"{time.perf_counter() - t_start:.1f} s\n")
         switched, corners = [], []
+        for (eq, verts, _), handle in pending:
+            tracer.certify_finish(eq, verts, handle)
+        tracer.refine_corners([(eq, verts) for (eq, verts, _), _ in pending])
         for curve, handle in pending:
             eq, verts, ends = curve
-            tracer.certify_finish(eq, verts, handle)
             # where the curve runs on a bounding curve traced before (two degenerate
             # exponents crossing together), that stretch is one boundary, counted once
             poly = np.array([v.w[:2] for v in verts])
