@@ -532,6 +532,9 @@ class _BandVerdicts:
         self.calls += 1
         return type("R", (), {"stable": not (self.lo < w[0] < self.hi)})()
 
+    def analyse_many(self, ws):
+        pass  # the tracer's prefetch on the pool; here each analyse call is the analysis
+
 
 def _band_scan(nx=5, ny=3, lo=0.30, hi=0.62):
     x, y = np.linspace(0, 1, nx), np.linspace(0, 1, ny)

@@ -1311,30 +1311,41 @@ def _parity_seeds(tracer: _Tracer, scan, lines, tried: set) -> list:
     them); one that did is checked again in the next round, as the curve
     traced from it may end before it explains the edge.
     """
-    out = []
+    edges = []
     for key, wa, wb in _unexplained_edges(scan, lines, tried):
         va, vb = bool(scan.stable[key[0]]), bool(scan.stable[key[1]])
-        lo, hi = wa, wb  # D(lo) = 0, D(hi) = 1
-        v_lo, v_hi = va, vb  # their verdicts (the scan's at the ends, not analysed again)
-        found = False
-        for _ in range(PARITY_BISECTIONS):
+        # D(lo) = 0, D(hi) = 1, with their verdicts (the scan's at the ends, not analysed again)
+        edges.append({"key": key, "wa": wa, "va": va, "lo": wa, "hi": wb, "v_lo": va, "v_hi": vb, "seed": None})
+    # the edges are bisected together, one midpoint each a round, so that a
+    # round's analyses run on the executor as one batch; seeds in edge order
+    active = list(edges)
+    for _ in range(PARITY_BISECTIONS):
+        halves = []
+        for e in active:
+            lo, hi = e["lo"], e["hi"]
             if _crossing_count(lo[None], hi[None], lines)[0] == 0:
-                if v_lo != v_hi:
-                    out.append((tuple(lo), tuple(hi)) if v_lo else (tuple(hi), tuple(lo)))
-                    found = True
-                break
-            mid = 0.5 * (lo + hi)
+                if e["v_lo"] != e["v_hi"]:
+                    e["seed"] = (tuple(lo), tuple(hi)) if e["v_lo"] else (tuple(hi), tuple(lo))
+                continue
+            halves.append((e, 0.5 * (lo + hi)))
+        if not halves:
+            break
+        tracer.analyse_many([mid for _, mid in halves])
+        active = []
+        for e, mid in halves:
             r = tracer.analyse(mid)
             if r is None:
-                break
-            predicted = va ^ bool(_crossing_count(wa[None], mid[None], lines)[0] % 2)
+                continue
+            predicted = e["va"] ^ bool(_crossing_count(e["wa"][None], mid[None], lines)[0] % 2)
             if r.stable == predicted:
-                lo, v_lo = mid, bool(r.stable)
+                e["lo"], e["v_lo"] = mid, bool(r.stable)
             else:
-                hi, v_hi = mid, bool(r.stable)
-        if not found:
-            tried.add(key)  # nothing to seed here; an edge that gave a seed is checked again next round
-    return out
+                e["hi"], e["v_hi"] = mid, bool(r.stable)
+            active.append(e)
+    for e in edges:
+        if e["seed"] is None:
+            tried.add(e["key"])  # nothing to seed here; an edge that gave a seed is checked again next round
+    return [e["seed"] for e in edges if e["seed"] is not None]
 
 
 def _hint_seeds(factory, tracer: _Tracer, x_range, y_range, shape, scan, lines) -> list:
