@@ -477,6 +477,16 @@ def _structured_eigenpairs(system, N, start, chain, tol=0.0):
         centroid = energy.sum(axis=2) @ np.arange(-N, N + 1)
         if central_classes(raw, V, centroid, omega):
             break
+        if system.is_real:
+            mirrored = _mirrored_ties(sol, raw, centroid, solve.size, omega)
+            if mirrored is not None:
+                raw_m, V_m, _ = _with_partners(mirrored, partner)
+                energy_m = harmonic_energy(V_m, system.n)
+                centroid_m = energy_m.sum(axis=2) @ np.arange(-N, N + 1)
+                if central_classes(raw_m, V_m, centroid_m, omega):
+                    sol, raw, V, energy, centroid = mirrored, raw_m, V_m, energy_m, centroid_m
+                    W = _with_partners(sol, partner)[2]
+                    break
         new = _repair_starts(chain, N, raw, V, centroid, solve.size, partner, starts_l, starts_v, omega, system.is_real) if round_ < REPAIR_ROUNDS else None
         if new is None:
             return None
@@ -500,6 +510,44 @@ def _structured_eigenpairs(system, N, start, chain, tol=0.0):
     remainder = np.concatenate([sol.remainder, sol.remainder[partner]])
     label = "structured-sparse" if isinstance(chain, SparseChain) else "structured"
     return raw, V, W, energy, centroid, gap, "centroid-window", label, dlam, remainder, denom
+
+
+#: A solved eigenpair of a real system whose centroid is this close to
+#: +1/2 and whose folded exponent is this close (in omega) to the strip edge
+#: may be a real negative multiplier (its own conjugate class) at the tie of
+#: its two central copies (:func:`_mirrored_ties`).
+TIE_CENTROID = 0.05
+TIE_EDGE = 1e-6
+
+
+def _mirrored_ties(sol, raw, centroid, n_solved, omega):
+    """``sol`` with its solved eigenpairs at the +1/2 tie of the strip edge replaced by their mirrors, or None.
+
+    A real negative multiplier is its own conjugate class, and its two
+    central copies, at centroids ``+1/2`` and ``-1/2``, are each other's
+    mirror (``conj(lam)``, ``Y'_k = conj(Y_-k)``): both exact eigenpairs of
+    the truncation, which is symmetric.  Two such classes found on opposite
+    sides spread the centroids over exactly one harmonic, and the class
+    check refuses them; the mirror of the one at ``+1/2`` is the other copy
+    of the same class, with no Newton step.  The caller accepts the result
+    only if the class check then passes (a complex pair straddling the edge
+    mirrors onto its partner's copy and does not).
+    """
+    im = np.mod(raw.imag + 0.5 * omega, omega) - 0.5 * omega  # folded into [-omega/2, omega/2)
+    edge = np.abs(np.abs(im) - 0.5 * omega) <= TIE_EDGE * omega
+    tie = np.flatnonzero(edge[:n_solved] & (np.abs(centroid[:n_solved] - 0.5) <= TIE_CENTROID))
+    if tie.size == 0:
+        return None
+
+    def mirror(X):
+        X = X.copy()
+        X[:, :, tie] = X[::-1, :, tie].conj()
+        return X
+
+    lam = sol.eigenvalues.copy()
+    lam[tie] = lam[tie].conj()
+    return type(sol)(eigenvalues=lam, V=mirror(sol.V), W=mirror(sol.W), Q=mirror(sol.Q), Z=mirror(sol.Z),
+                     converged=sol.converged, remainder=sol.remainder, iterations=sol.iterations)
 
 
 def _with_partners(sol, partner, *fields):

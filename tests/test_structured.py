@@ -394,3 +394,28 @@ def test_two_negative_multipliers_about_to_meet_are_solved_jointly(monkeypatch):
     # without the joint step the same start stalls and the dense path decides
     monkeypatch.setattr(structured, "PAIR_STALL", np.inf)
     assert hill.analyze(s, tol=1e-8, guess=prev).info["eigensolvers"] != ["structured"]
+
+
+def test_negative_multipliers_at_the_tie_of_their_two_copies_are_taken_by_their_mirrors(monkeypatch):
+    # Fig. 4(d) at f0 = 3.534, 7.79 deg, warm from f0 - 0.01: real negative
+    # multipliers (each its own conjugate class) whose two central copies, at
+    # centroids +1/2 and -1/2, tie.  Found on opposite sides, they spread the
+    # centroids over exactly one harmonic and fail the class check; the
+    # mirror of the one at +1/2 is the same class's other copy, an exact
+    # eigenpair of the symmetric truncation, so no repair and no Newton step
+    # is needed.  Without it the same start is repaired twice and the dense
+    # path decides.
+    import hill.solver as solver
+
+    fac = driveline_factory(c_d=0.004)
+    f0, deg = 3.5339739947118387, 7.789458902327917
+    prev = hill.analyze(fac(f0 - 0.01, deg), tol=1e-8)
+    s = fac(f0, deg)
+    dense = hill.analyze(s, tol=1e-8, solver="dense")
+    im = np.mod(dense.exponents.imag, s.omega) - 0.5 * s.omega
+    assert np.sum(np.abs(im) < 1e-9 * s.omega) >= 2  # real negative multipliers, as stated
+    warm = hill.analyze(s, tol=1e-8, guess=prev)
+    assert warm.info["eigensolvers"] == ["structured"] and "structured-failed" not in warm.info["timings"]
+    _agree(warm, dense, floquet_ref.analyze(s, tol=1e-8), s.omega)
+    monkeypatch.setattr(solver, "TIE_CENTROID", -1.0)
+    assert hill.analyze(s, tol=1e-8, guess=prev).info["eigensolvers"] != ["structured"]
