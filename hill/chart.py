@@ -373,6 +373,11 @@ def stability_chart(
         On an unknown method, malformed axes, or a cache directory that
         belongs to another sweep.
     """
+    return _chart(factory, x, y, method, executor, cache, progress, tol, options, chunk_size)[0]
+
+
+def _chart(factory, x, y, method, executor, cache, progress, tol, options, chunk_size, keep_results=False):
+    """:func:`stability_chart` and, with ``keep_results``, each point's result as an ``(ny, nx)`` object array."""
     check_method(method)
     x_name, xs = _axis(x, "x")
     y_name, ys = _axis(y, "y")
@@ -380,11 +385,16 @@ def stability_chart(
     X, Y = np.meshgrid(xs, ys)
     points = np.column_stack([X.ravel(), Y.ravel()])
     out = run_points(factory, points, method, tol, options, executor, cache, progress,
-                     chunk_size, label=f"chart {x_name} x {y_name}")
+                     chunk_size, label=f"chart {x_name} x {y_name}", keep_results=keep_results)
     shape = (ys.size, xs.size)
     col = {k: v.reshape(shape) for k, v in out.columns.items()}
     bad = np.flatnonzero(out.columns["failed"])
     failure_index = np.column_stack(np.unravel_index(bad, shape)) if bad.size else np.zeros((0, 2), int)
+    kept = None
+    if out.results is not None:
+        kept = np.empty(len(out.results), dtype=object)
+        kept[:] = out.results
+        kept = kept.reshape(shape)
     return StabilityChart(
         x_name=x_name, x=xs, y_name=y_name, y=ys,
         growth=col["growth"], stable=col["stable"], crossing=col["crossing"], theta=col["theta"],
@@ -393,7 +403,7 @@ def stability_chart(
         fixed=fixed_parameters(factory), method=method,
         settings={"tol": float(tol), "stability_tol": STABILITY_TOL, **options},
         timings=out.timings,
-    )
+    ), kept
 
 
 #: Names that moved to :mod:`hill.models.factories`, kept resolvable here

@@ -312,8 +312,8 @@ def _die_with_parent() -> None:
         os._exit(1)
 
 
-def _run_chunk(factory, points, method, tol, options, parent_pid):
-    """Worker task: evaluate a chunk of points; returns (records, reasons).
+def _run_chunk(factory, points, method, tol, options, parent_pid, keep: bool = False):
+    """Worker task: evaluate a chunk of points; returns (records, reasons), and the results if ``keep``.
 
     With Hill's method each point is warm-started from the last converged
     point of the chunk (``analyze(..., guess=result)``): its exponents and
@@ -324,8 +324,9 @@ def _run_chunk(factory, points, method, tol, options, parent_pid):
     """
     out = _run_batch(factory, points, tol, options, parent_pid) if method == "hill" else None
     if out is None:
-        out = _run_chain(factory, points, None, method, tol, options, parent_pid, keep=False)
-    return [record for record, _, _ in out], [reason for _, reason, _ in out]
+        out = _run_chain(factory, points, None, method, tol, options, parent_pid, keep=keep)
+    records, reasons = [record for record, _, _ in out], [reason for _, reason, _ in out]
+    return (records, reasons, [result for _, _, result in out]) if keep else (records, reasons)
 
 
 #: Options of a Hill sweep under which a chunk may be solved as one batch
@@ -688,11 +689,15 @@ class SweepOutcome:
     timings : dict
         ``wall`` (s), ``evaluation`` (s summed over points, including cached
         ones), ``workers``, ``chunks``, ``chunks_from_cache``, ``chunk_size``.
+    results : list or None
+        With ``keep_results``, each point's result (None where it failed,
+        and for points loaded from the cache); None otherwise.
     """
 
     columns: dict
     reasons: list
     timings: dict
+    results: list | None = None
 
 
 def choose_chunk_size(n_points: int, workers: int | None = None) -> int:
@@ -715,6 +720,7 @@ def run_points(
     progress: bool = True,
     chunk_size: int | None = None,
     label: str = "sweep",
+    keep_results: bool = False,
 ) -> SweepOutcome:
     """Evaluate a factory at many points, in parallel chunks, optionally resumable.
 
@@ -742,6 +748,10 @@ def run_points(
         the number of points only).  Part of the cache key.
     label : str
         Prefix of the progress line.
+    keep_results : bool
+        Return every point's full result too (``SweepOutcome.results``;
+        sent back from the workers, tens of kilobytes a point for the
+        driveline, megabytes for large models).
 
     Returns
     -------
@@ -785,15 +795,15 @@ def run_points(
             parent = os.getpid()
             futures = {
                 executor.submit(_run_chunk, factory, pts[bounds[c][0]:bounds[c][1]].tolist(),
-                                method, tol, options, parent): c
+                                method, tol, options, parent, keep_results): c
                 for c in pending
             }
             for future in as_completed(futures):
                 c = futures[future]
-                records, reasons = future.result()
+                records, reasons, *kept = future.result()
                 if store is not None:
                     store.store(c, bounds[c][0], bounds[c][1], records, reasons)
-                results[c] = (records, reasons)
+                results[c] = (records, reasons, *kept)
                 bar.update(len(records))
         except BaseException:
             interrupted = True
@@ -809,6 +819,9 @@ def run_points(
     bar.close()
     records = [r for c in range(len(bounds)) for r in results[c][0]]
     reasons = [r for c in range(len(bounds)) for r in results[c][1]]
+    kept = ([r for c in range(len(bounds))
+             for r in (results[c][2] if len(results[c]) > 2 else [None] * len(results[c][0]))]
+            if keep_results else None)
     columns = _columns(records) if records else {n: np.array([], dtype=_DTYPES[n]) for n in RECORD_FIELDS}
     timings = {
         "wall": time.perf_counter() - t0,
@@ -818,4 +831,4 @@ def run_points(
         "chunks_from_cache": from_cache,
         "chunk_size": chunk_size,
     }
-    return SweepOutcome(columns, reasons, timings)
+    return SweepOutcome(columns, reasons, timings, kept)

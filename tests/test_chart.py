@@ -361,3 +361,24 @@ def test_driveline_label_whirl_only_for_zones_of_the_aligned_shaft():
     assert fac.label(whirl) == "whirl"
     label = fac.label(upper)
     assert label != "whirl" and label.startswith("(f_phi+f2)/2"), label
+
+
+@pytest.mark.parametrize("factory", [MathieuFactory(), driveline_factory(c_d=0.004)], ids=["batched", "chained"])
+def test_sweep_keeps_each_points_result_on_request(tmp_path, factory):
+    # keep_results sends every point's full result back (the tracer's scan
+    # reuses them): the records are those results' own numbers, in input
+    # order, on both the batched chunks of small systems and the warm
+    # chains; points loaded from the cache have none
+    from hill.sweep import run_points
+
+    pts = [(q, a) for q in (0.6, 1.4) for a in (0.2, 1.0, 4.0)] if isinstance(factory, MathieuFactory) \
+        else [(f0, 5.0) for f0 in (0.3, 0.31, 0.32)]
+    out = run_points(factory, pts, executor=SerialExecutor(), progress=False, chunk_size=3,
+                     keep_results=True, cache=tmp_path)
+    assert len(out.results) == len(pts)
+    for r, growth, harmonics in zip(out.results, out.columns["growth"], out.columns["harmonics"]):
+        assert r.growth_rate == growth and r.harmonics == harmonics
+    assert run_points(factory, pts, executor=SerialExecutor(), progress=False, chunk_size=3).results is None
+    again = run_points(factory, pts, executor=SerialExecutor(), progress=False, chunk_size=3,
+                       keep_results=True, cache=tmp_path)
+    assert again.results == [None] * len(pts) and again.timings["chunks_from_cache"] == again.timings["chunks"]

@@ -772,3 +772,38 @@ def test_bracket_analyses_prefetched_on_the_pool_leave_every_status_and_count_un
     for a, b in zip(fetched, plain):
         np.testing.assert_array_equal(a.points, b.points)
         np.testing.assert_array_equal(a.certified, b.certified)
+
+
+def test_the_scans_analyses_are_kept_for_the_seeds_and_not_run_again(monkeypatch):
+    # The scan's results (run_points(keep_results=True)) are adopted by the
+    # probe under the keys the seeds' unit coordinates give back: no full
+    # analysis of the trace may fall on a scan point, and the adopted ones
+    # are the scan's own (the verdict the chart holds).
+    import hill.trace.probe as probe_mod
+
+    analysed, adopted = [], []
+    keep, adopt = probe_mod.Probe._keep, probe_mod.Probe.adopt
+
+    def counting_keep(self, key, reason, result):
+        analysed.append(key)
+        return keep(self, key, reason, result)
+
+    def counting_adopt(self, key, result):
+        adopted.append((key, result))
+        return adopt(self, key, result)
+
+    monkeypatch.setattr(probe_mod.Probe, "_keep", counting_keep)
+    monkeypatch.setattr(probe_mod.Probe, "adopt", counting_adopt)
+    settings = TraceSettings(scan=(9, 7))
+    bl = trace_boundaries(MathieuFactory(), Q_RANGE, A_RANGE, settings=settings, executor=SerialExecutor())
+    scan = bl.scan
+    assert len(adopted) == scan.x.size * scan.y.size
+    # none analysed again, under its own key or one a rounding away
+    grid = np.array([k for k, _ in adopted])
+    assert analysed
+    for q, a in analysed:
+        assert np.min(np.abs(grid[:, 0] - q) + np.abs(grid[:, 1] - a)) > 1e-9
+    for (q, a), r in adopted:
+        iy, ix = int(np.argmin(np.abs(scan.y - a))), int(np.argmin(np.abs(scan.x - q)))
+        assert r.stable == bool(scan.stable[iy, ix])
+    assert bl.evaluations == scan.evaluations + len(set(analysed))

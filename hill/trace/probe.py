@@ -109,6 +109,17 @@ class Probe:
             self._starts.add(key, result)
         self._memo[key] = result
 
+    def adopt(self, key, result) -> None:
+        """Keep an analysis run elsewhere (the tracer's scan) as this point's, if it converged.
+
+        It is not counted in ``evaluations`` (the scan counts it) and warm
+        starts may come from it, as from any kept result.
+        """
+        key = (float(key[0]), float(key[1]))
+        if result is not None and result.converged and key not in self._memo:
+            self._memo[key] = result
+            self._starts.add(key, result)
+
     def __contains__(self, key) -> bool:
         """Whether the point ``(x, y)`` is analysed and kept."""
         return (float(key[0]), float(key[1])) in self._memo

@@ -787,7 +787,7 @@ def trace_boundaries(
     ValueError
         On an empty range or bad settings.
     """
-    from ..chart import stability_chart
+    from ..chart import _chart
 
     check_method(method)
     settings = settings or TraceSettings()
@@ -814,13 +814,18 @@ def trace_boundaries(
     try:
         # one chunk per scan row: each row is one warm-started chain (the default
         # chunking of 225 points starts 57 of them cold)
-        scan = stability_chart(factory, (names[0], np.linspace(x0, x1, nx)), (names[1], np.linspace(y0, y1, ny)),
-                               method=method, executor=executor, progress=progress, tol=tol, options=options,
-                               chunk_size=nx)
+        scan, scan_results = _chart(factory, (names[0], np.linspace(x0, x1, nx)), (names[1], np.linspace(y0, y1, ny)),
+                                    method, executor, None, progress, tol, options, nx, keep_results=True)
         t_scan = time.perf_counter() - t_start
         origin, scale = np.array([x0, y0]), np.array([x1 - x0, y1 - y0])
         probe = Probe(factory, method, tol, options, scale)
         tracer = _Tracer(factory, origin, scale, probe, settings)
+        # the scan's analyses are the seeds' ends: kept under the keys the seeds'
+        # unit coordinates give back (scan_edges), not run again
+        zx = (scan.x - scan.x[0]) / (scan.x[-1] - scan.x[0])
+        zy = (scan.y - scan.y[0]) / (scan.y[-1] - scan.y[0])
+        for (iy, ix), result in np.ndenumerate(scan_results):
+            probe.adopt(tracer.point(np.array([zx[ix], zy[iy]])), result)
         tracer.executor, tracer.workers = (None if isinstance(executor, SerialExecutor) else executor), workers
         seeds = _scan_seeds(scan)
         lines: dict = {"all": [], "bounding": []}
