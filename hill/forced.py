@@ -664,8 +664,6 @@ def _resonance_message(r: ForcedResponse, singular: bool) -> str:
     )
 
 
-
-
 def driveline_forced_response(driveline, f0, **kw) -> ForcedResponse:
     """Forced response of a driveline model to its own load forcing (Eq. 18b).
 

@@ -467,26 +467,24 @@ def _structured_eigenpairs(system, N, start, chain, tol=0.0):
     clusters = [] if isinstance(chain, SparseChain) else _cluster_plan(N, lam0, Q0, solve, starts_l, omega)
     pairs = [] if isinstance(chain, SparseChain) or not system.is_real else _solved_pairs(starts_l)
     sol = solve_structured(chain, N, starts_l, starts_v, tol, clusters=clusters, pairs=pairs)
-    for round_ in range(REPAIR_ROUNDS + 1):
-        if not sol.converged.all():
-            return None
+    def classes(sol):  # every class's eigenpair, energies and centroids, and whether they pass the check
         raw, V, W = _with_partners(sol, partner)
-        if raw.size != s:
-            return None
         energy = harmonic_energy(V, system.n)
         centroid = energy.sum(axis=2) @ np.arange(-N, N + 1)
-        if central_classes(raw, V, centroid, omega):
+        return (raw, V, W, energy, centroid), central_classes(raw, V, centroid, omega)
+
+    for round_ in range(REPAIR_ROUNDS + 1):
+        if not sol.converged.all() or sol.eigenvalues.size + partner.size != s:
+            return None
+        (raw, V, W, energy, centroid), ok = classes(sol)
+        if ok:
             break
-        if system.is_real:
-            mirrored = _mirrored_ties(sol, raw, centroid, solve.size, omega)
-            if mirrored is not None:
-                raw_m, V_m, _ = _with_partners(mirrored, partner)
-                energy_m = harmonic_energy(V_m, system.n)
-                centroid_m = energy_m.sum(axis=2) @ np.arange(-N, N + 1)
-                if central_classes(raw_m, V_m, centroid_m, omega):
-                    sol, raw, V, energy, centroid = mirrored, raw_m, V_m, energy_m, centroid_m
-                    W = _with_partners(sol, partner)[2]
-                    break
+        mirrored = _mirrored_ties(sol, raw, centroid, solve.size, omega) if system.is_real else None
+        if mirrored is not None:
+            found, ok = classes(mirrored)
+            if ok:
+                sol, (raw, V, W, energy, centroid) = mirrored, found
+                break
         new = _repair_starts(chain, N, raw, V, centroid, solve.size, partner, starts_l, starts_v, omega, system.is_real) if round_ < REPAIR_ROUNDS else None
         if new is None:
             return None

@@ -51,6 +51,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
+from .selection import shifted_copy
 from .system import PeriodicSystem
 
 __all__ = ["Chain", "StructuredSolution", "fit_harmonics", "mean_start", "ritz_pairs", "solve_structured"]
@@ -604,12 +605,8 @@ def _pair_steps(chain, N, active, mirror, la, x0, xs, lam, y0, ys, step, a, prev
     if not pairs:
         return None
     X = _join(x0, xs, N)
-    bases = []
-    for pi, pj, m in pairs:
-        xj = np.zeros((K, n), complex)
-        lo, hi = max(0, -m), min(K, K - m)  # q'_k = q_{k+m} inside the truncation
-        xj[lo:hi] = X[lo + m:hi + m, :, pj]
-        bases.append(np.stack([X[:, :, pi], xj], axis=-1).reshape(K * n, 2))
+    bases = [np.stack([X[:, :, pi], shifted_copy(X[:, :, pj], m)], axis=-1).reshape(K * n, 2)
+             for pi, pj, m in pairs]
     Bs = np.stack(bases)
     if not np.all(np.isfinite(Bs)):
         return None
@@ -630,9 +627,7 @@ def _pair_steps(chain, N, active, mirror, la, x0, xs, lam, y0, ys, step, a, prev
             near, t = near[::-1], t[::-1]
         Y = (Zq[b] @ cvec[b][:, near]).reshape(K, n, 2)
         Y = Y / np.linalg.norm(Y.reshape(K * n, 2), axis=0)
-        back = np.zeros((K, n), complex)  # the second vector shifted back by -m
-        lo, hi = max(0, m), min(K, K + m)
-        back[lo:hi] = Y[lo - m:hi - m, :, 1]
+        back = shifted_copy(Y[:, :, 1], -m)  # the second vector shifted back
         back /= max(np.linalg.norm(back), np.finfo(float).tiny)
         for p, value, vec in ((pi, theta[b, near[0]], Y[:, :, 0]), (pj, theta[b, near[1]] - 1j * m * omega, back)):
             g = active[p]

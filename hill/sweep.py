@@ -776,6 +776,7 @@ def run_points(
 
     t0 = time.perf_counter()
     results: dict[int, tuple] = {}
+    kept: dict[int, list] = {}  # chunk -> its points' full results (keep_results)
     if store is not None:
         for c, (lo, hi) in enumerate(bounds):
             loaded = store.load(c, lo, hi)
@@ -800,10 +801,12 @@ def run_points(
             }
             for future in as_completed(futures):
                 c = futures[future]
-                records, reasons, *kept = future.result()
+                records, reasons, *full = future.result()
                 if store is not None:
                     store.store(c, bounds[c][0], bounds[c][1], records, reasons)
-                results[c] = (records, reasons, *kept)
+                results[c] = (records, reasons)
+                if full:
+                    kept[c] = full[0]
                 bar.update(len(records))
         except BaseException:
             interrupted = True
@@ -819,9 +822,8 @@ def run_points(
     bar.close()
     records = [r for c in range(len(bounds)) for r in results[c][0]]
     reasons = [r for c in range(len(bounds)) for r in results[c][1]]
-    kept = ([r for c in range(len(bounds))
-             for r in (results[c][2] if len(results[c]) > 2 else [None] * len(results[c][0]))]
-            if keep_results else None)
+    full_results = ([r for c in range(len(bounds)) for r in kept.get(c, [None] * len(results[c][0]))]
+                    if keep_results else None)
     columns = _columns(records) if records else {n: np.array([], dtype=_DTYPES[n]) for n in RECORD_FIELDS}
     timings = {
         "wall": time.perf_counter() - t0,
@@ -831,4 +833,4 @@ def run_points(
         "chunks_from_cache": from_cache,
         "chunk_size": chunk_size,
     }
-    return SweepOutcome(columns, reasons, timings, kept)
+    return SweepOutcome(columns, reasons, timings, full_results)
